@@ -1,0 +1,191 @@
+//! Typed errors of the library. Each names what was wrong and, where it applies,
+//! the field and the state.
+
+use thiserror::Error;
+
+/// Why a [`crate::Model`] is not usable.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ModelError {
+    /// The model has no state at all.
+    #[error("the model has no states")]
+    Empty,
+    /// The model has no dimension names.
+    #[error("the model has no dimensions (dimension_names is empty)")]
+    NoDimensions,
+    /// A dimension name is the empty string.
+    #[error("dimension_names[{index}] is empty")]
+    BadDimensionName { index: usize },
+    /// Two dimensions share a name.
+    #[error("dimension name {name:?} appears twice")]
+    DuplicateDimensionName { name: String },
+    /// A field has more entries than any sane model.
+    #[error("{field} has {len} entries, more than the limit of {max}")]
+    TooLarge {
+        field: &'static str,
+        len: usize,
+        max: usize,
+    },
+    /// A field has the wrong length or shape.
+    #[error("{field}{}: expected size {expected}, found {found}", state_suffix(*.state))]
+    Shape {
+        field: &'static str,
+        state: Option<usize>,
+        expected: String,
+        found: String,
+    },
+    /// NaN or infinity.
+    #[error("{field}{}: {value} is not a finite number", state_suffix(*.state))]
+    NotFinite {
+        field: &'static str,
+        state: Option<usize>,
+        value: f64,
+    },
+    /// A scalar that must be positive is not.
+    #[error("{field} must be positive, found {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    /// A value that must not be negative is.
+    #[error("{field} of state {state} is negative ({value})")]
+    Negative {
+        field: &'static str,
+        state: usize,
+        value: f64,
+    },
+    /// A probability outside `[0, 1]`.
+    #[error("{field} of state {state} is {value}, not a probability")]
+    NotProbability {
+        field: &'static str,
+        state: usize,
+        value: f64,
+    },
+    /// A distribution that does not sum to one.
+    #[error("{field} sums to {sum}, not 1")]
+    NotNormalized { field: &'static str, sum: f64 },
+    /// An HSMM has no self-transitions: durations model the stay.
+    #[error("transitions of state {state}: a self-transition a_ii is not allowed in an HSMM")]
+    SelfTransition { state: usize },
+    /// A transition row that is neither stochastic nor all zero (terminal).
+    #[error("transitions of state {state} sum to {sum}: a row must sum to 1, or be all zero for a terminal state")]
+    BadTransitionRow { state: usize, sum: f64 },
+    /// A covariance that is not symmetric.
+    #[error("covariance of state {state} is not symmetric")]
+    NotSymmetric { state: usize },
+    /// A covariance that is not positive definite (Cholesky failed).
+    #[error("covariance of state {state} is not positive definite")]
+    NotPositiveDefinite { state: usize },
+    /// The learning statistics disagree with the probabilities or are impossible.
+    #[error("{field}{} disagrees with the learning statistics", state_suffix(*.state))]
+    Inconsistent {
+        field: &'static str,
+        state: Option<usize>,
+    },
+}
+
+fn state_suffix(state: Option<usize>) -> String {
+    match state {
+        Some(i) => format!(" of state {i}"),
+        None => String::new(),
+    }
+}
+
+/// Why the learner refused a parameter or a sample. Nothing was changed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum LearnError {
+    /// `λ`, `γ` or `dt` is not a finite positive number.
+    #[error("{name} must be a finite positive number, found {value}")]
+    BadParameter { name: &'static str, value: f64 },
+    /// No dimension names, or an empty or repeated one.
+    #[error("bad dimension names: {0}")]
+    BadDimensions(String),
+    /// A sample of the wrong length.
+    #[error("sample has {found} values, the model has {expected} dimensions")]
+    WrongDimension { expected: usize, found: usize },
+    /// A sample with NaN or infinity.
+    #[error("sample value {index} ({name}) is {value}, not a finite number")]
+    NotFinite {
+        index: usize,
+        name: String,
+        value: f64,
+    },
+    /// `observe` outside a demonstration.
+    #[error("no demonstration is running: call begin_demonstration first")]
+    NoDemonstration,
+    /// Resuming from a model that has no learning statistics.
+    #[error("the model carries no learning statistics (state_counts, start_counts, transition_counts, duration_m2), so learning cannot resume from it")]
+    NoStatistics,
+    /// Resuming from an invalid model.
+    #[error("cannot resume from an invalid model: {0}")]
+    InvalidModel(#[from] ModelError),
+}
+
+/// Why sampling or a forward pass could not be done.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum GenerateError {
+    /// A state index beyond the model.
+    #[error("state {state} does not exist (the model has {count} states)")]
+    NoSuchState { state: usize, count: usize },
+    /// The goal is not a terminal state.
+    #[error("goal state {state} is not a terminal state (terminal states: {terminals:?})")]
+    GoalNotTerminal {
+        state: usize,
+        terminals: Vec<usize>,
+    },
+    /// No sequence from the start can reach the goal.
+    #[error("goal state {goal} cannot be reached from the start")]
+    GoalUnreachable { goal: usize },
+    /// A start distribution of the wrong size or not a distribution.
+    #[error("bad start distribution: {0}")]
+    BadStartDistribution(String),
+    /// Observations of the wrong size or non-finite.
+    #[error("bad observation {index}: {reason}")]
+    BadObservation { index: usize, reason: String },
+    /// An empty observation window.
+    #[error("the observation window is empty")]
+    NoObservations,
+    /// The observations are impossible under the model (every likelihood zero).
+    #[error("observation {index} has zero likelihood under every reachable state")]
+    ImpossibleObservation { index: usize },
+    /// A bad setting (`d_max` cap, duration variance floor).
+    #[error("bad setting {name}: {value}")]
+    BadSetting { name: &'static str, value: f64 },
+}
+
+/// Why an LQR controller could not be built or stepped.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum LqrError {
+    /// `r` must be positive, `q_v` non-negative, both finite.
+    #[error("bad LQR weight {name} = {value}: r must be > 0 and q_v >= 0, both finite")]
+    BadWeight { name: &'static str, value: f64 },
+    /// The covariance of a state could not be inverted / diagonalised.
+    #[error("covariance of state {state} cannot be used as a precision: {reason}")]
+    BadCovariance { state: usize, reason: String },
+    /// The Riccati iteration did not converge.
+    #[error("Riccati equation of state {state} did not converge")]
+    NotConverged { state: usize },
+    /// Position or velocity of the wrong length.
+    #[error("{what} has {found} values, expected {expected}")]
+    WrongDimension {
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    },
+    /// A state index beyond the model.
+    #[error("state {state} does not exist (the model has {count} states)")]
+    NoSuchState { state: usize, count: usize },
+}
+
+/// Why a linear map could not be made or applied.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MapError {
+    /// The matrix, offset and names disagree in size.
+    #[error("linear map shapes disagree: {0}")]
+    Shape(String),
+    /// NaN or infinity in the map.
+    #[error("the linear map has a non-finite entry")]
+    NotFinite,
+    /// The map's input dimension is not the model's.
+    #[error("the map takes {expected} dimensions, the model has {found}")]
+    WrongDimension { expected: usize, found: usize },
+    /// The mapped model is invalid (e.g. a rank-deficient map makes Σ singular).
+    #[error("the mapped model is invalid: {0}")]
+    InvalidResult(#[from] ModelError),
+}

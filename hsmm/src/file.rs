@@ -1,0 +1,194 @@
+//! The model's JSON file format (`hsmm-model/1`).
+//!
+//! ```json
+//! {
+//!   "format": "hsmm-model/1",
+//!   "model_id": "…", "revision": 42,
+//!   "dimension_names": ["x", "y"], "dt": 0.01, "lambda": 0.05, "gamma": 1e-4,
+//!   "priors": [K], "initial": [K],
+//!   "means": [K lists of D], "covariances": [K lists of D lists of D],
+//!   "transitions": [K lists of K],
+//!   "duration_counts": [K], "duration_means": [K], "duration_variances": [K],
+//!   "state_counts": [K], "start_counts": [K], "transition_counts": [K lists of K],
+//!   "duration_m2": [K]
+//! }
+//! ```
+//! The last four keys are the learning statistics; they are written by the learner
+//! and needed to resume learning, and may be absent (all four together) in a model
+//! meant only for sampling. Reading a file always validates the model: a file that
+//! parses but describes an invalid model is an error naming the field and state.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::ModelError;
+use crate::model::{LearningStatistics, Model};
+
+/// The value of the `format` key.
+pub const FORMAT: &str = "hsmm-model/1";
+
+/// Plain-data mirror of [`Model`] as it appears in JSON.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelFile {
+    format: String,
+    #[serde(default)]
+    model_id: String,
+    #[serde(default)]
+    revision: u64,
+    dimension_names: Vec<String>,
+    dt: f64,
+    lambda: f64,
+    gamma: f64,
+    priors: Vec<f64>,
+    initial: Vec<f64>,
+    means: Vec<Vec<f64>>,
+    covariances: Vec<Vec<Vec<f64>>>,
+    transitions: Vec<Vec<f64>>,
+    duration_counts: Vec<u64>,
+    duration_means: Vec<f64>,
+    duration_variances: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    state_counts: Option<Vec<u64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    start_counts: Option<Vec<u64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    transition_counts: Option<Vec<Vec<u64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    duration_m2: Option<Vec<f64>>,
+}
+
+/// Why a JSON document is not a model.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// Not a JSON document of the model format.
+    #[error("not a model file: {0}")]
+    Parse(#[from] serde_json::Error),
+}
+
+impl TryFrom<ModelFile> for Model {
+    type Error = String;
+
+    fn try_from(f: ModelFile) -> Result<Self, String> {
+        if f.format != FORMAT {
+            return Err(format!(
+                "format is {:?}, this program reads {FORMAT:?}",
+                f.format
+            ));
+        }
+        let k = f.priors.len();
+        let d = f.dimension_names.len();
+        let matrix = |field: &'static str,
+                      state: Option<usize>,
+                      rows: &[Vec<f64>],
+                      n: usize|
+         -> Result<DMatrix<f64>, ModelError> {
+            if rows.len() != n || rows.iter().any(|r| r.len() != n) {
+                return Err(ModelError::Shape {
+                    field,
+                    state,
+                    expected: format!("{n}x{n}"),
+                    found: format!(
+                        "{}x{}",
+                        rows.len(),
+                        rows.first().map_or(0, |r| r.len())
+                    ),
+                });
+            }
+            Ok(DMatrix::from_fn(n, n, |r, c| rows[r][c]))
+        };
+        let covariances = f
+            .covariances
+            .iter()
+            .enumerate()
+            .map(|(i, s)| matrix("covariances", Some(i), s, d))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| e.to_string())?;
+        let transitions =
+            matrix("transitions", None, &f.transitions, k).map_err(|e| e.to_string())?;
+        let statistics = match (
+            f.state_counts,
+            f.start_counts,
+            f.transition_counts,
+            f.duration_m2,
+        ) {
+            (None, None, None, None) => None,
+            (Some(state_counts), Some(start_counts), Some(transition_counts), Some(duration_m2)) => {
+                Some(LearningStatistics {
+                    state_counts,
+                    start_counts,
+                    transition_counts,
+                    duration_m2,
+                })
+            }
+            _ => {
+                return Err("state_counts, start_counts, transition_counts and duration_m2 must be given all together or not at all".into())
+            }
+        };
+        let model = Model {
+            model_id: f.model_id,
+            revision: f.revision,
+            dimension_names: f.dimension_names,
+            dt: f.dt,
+            lambda: f.lambda,
+            gamma: f.gamma,
+            priors: f.priors,
+            initial: f.initial,
+            means: f.means.into_iter().map(DVector::from_vec).collect(),
+            covariances,
+            transitions,
+            duration_counts: f.duration_counts,
+            duration_means: f.duration_means,
+            duration_variances: f.duration_variances,
+            statistics,
+        };
+        model.validate().map_err(|e| e.to_string())?;
+        Ok(model)
+    }
+}
+
+impl From<Model> for ModelFile {
+    fn from(m: Model) -> Self {
+        let rows = |a: &DMatrix<f64>| -> Vec<Vec<f64>> {
+            (0..a.nrows())
+                .map(|r| a.row(r).iter().copied().collect())
+                .collect()
+        };
+        let stats = m.statistics;
+        ModelFile {
+            format: FORMAT.to_string(),
+            model_id: m.model_id,
+            revision: m.revision,
+            dimension_names: m.dimension_names,
+            dt: m.dt,
+            lambda: m.lambda,
+            gamma: m.gamma,
+            priors: m.priors,
+            initial: m.initial,
+            means: m.means.iter().map(|v| v.iter().copied().collect()).collect(),
+            covariances: m.covariances.iter().map(rows).collect(),
+            transitions: rows(&m.transitions),
+            duration_counts: m.duration_counts,
+            duration_means: m.duration_means,
+            duration_variances: m.duration_variances,
+            state_counts: stats.as_ref().map(|s| s.state_counts.clone()),
+            start_counts: stats.as_ref().map(|s| s.start_counts.clone()),
+            transition_counts: stats.as_ref().map(|s| s.transition_counts.clone()),
+            duration_m2: stats.map(|s| s.duration_m2),
+        }
+    }
+}
+
+impl Model {
+    /// Reads and validates a model from JSON text.
+    pub fn from_json(text: &str) -> Result<Model, FileError> {
+        Ok(serde_json::from_str(text)?)
+    }
+
+    /// Writes the model as pretty JSON text.
+    pub fn to_json(&self) -> String {
+        // Serialising plain numbers and strings cannot fail; non-finite numbers
+        // would be written as null, which validate() rules out.
+        serde_json::to_string_pretty(self).expect("a model serialises to JSON")
+    }
+}

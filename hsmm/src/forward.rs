@@ -1,0 +1,414 @@
+//! The HSMM forward variable, eq. (1), in the fast form (notes §2).
+//!
+//! The direct form of eq. (1) sums over every predecessor `j` and every duration
+//! `d` at every step: `O(K²·d_max)`. The fast form (Yu & Kobayashi 2003) keeps a
+//! table `β_t(i, r)`, the probability of being in state `i` at `t` with `r` steps
+//! of the stay left (this one included), jointly with the observations so far:
+//!
+//! - entry: `β_1(i, r) = Π_i p_i(r) N_{1,i}`
+//! - step: `E_{t+1}(i) = Σ_j β_t(j, 1) a_ji` (stays that ended at `t` move on), then
+//!   `β_{t+1}(i, r) = (β_t(i, r+1) + E_{t+1}(i) p_i(r)) · N_{t+1,i}`
+//!
+//! which costs `O(K·d_max + K²)` a step. `β_t(i, 1)` is exactly eq. (1)'s
+//! `α_{i,t}` (a stay of `i` that ends at `t`), and `h_t(i) = Σ_r β_t(i, r)` is the
+//! probability of being in `i` at `t`. Terminal states absorb: a terminal stay whose
+//! duration has elapsed remains at `r = 1`. Every step is normalised, and the
+//! scale is accumulated in [`ForwardFilter::log_scale`], so nothing underflows.
+//! For the duration-only (generative) variable, pass no observation (`N_{s,i} = 1`).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::duration::{DurationModel, DurationSettings};
+use crate::error::GenerateError;
+use crate::model::Model;
+
+/// The semi-Markov chain of a model: transitions, terminal states and durations.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    k: usize,
+    /// `a_ij`, row-major.
+    transitions: Vec<f64>,
+    terminal: Vec<bool>,
+    durations: DurationModel,
+}
+
+impl Chain {
+    /// The chain of a (valid) model.
+    pub fn new(model: &Model, settings: DurationSettings) -> Result<Self, GenerateError> {
+        let k = model.state_count();
+        let transitions = (0..k)
+            .flat_map(|i| (0..k).map(move |j| (i, j)))
+            .map(|(i, j)| model.transitions[(i, j)])
+            .collect();
+        Ok(Self {
+            k,
+            transitions,
+            terminal: (0..k).map(|i| model.is_terminal(i)).collect(),
+            durations: DurationModel::new(model, settings)?,
+        })
+    }
+
+    /// `K`.
+    pub fn state_count(&self) -> usize {
+        self.k
+    }
+
+    /// `a_ij`.
+    pub fn transition(&self, i: usize, j: usize) -> f64 {
+        self.transitions[i * self.k + j]
+    }
+
+    /// Row `a_i·`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.transitions[i * self.k..(i + 1) * self.k]
+    }
+
+    /// Whether state `i` has no way out.
+    pub fn is_terminal(&self, i: usize) -> bool {
+        self.terminal[i]
+    }
+
+    /// The duration pmfs.
+    pub fn durations(&self) -> &DurationModel {
+        &self.durations
+    }
+
+    /// States from which `goal` can be reached (the goal included).
+    pub fn reaching(&self, goal: usize) -> Vec<bool> {
+        let mut reach = vec![false; self.k];
+        reach[goal] = true;
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for i in 0..self.k {
+                if !reach[i] && (0..self.k).any(|j| reach[j] && self.transition(i, j) > 0.0) {
+                    reach[i] = true;
+                    changed = true;
+                }
+            }
+        }
+        reach
+    }
+
+    /// The chain restricted to sequences that can still reach the terminal state
+    /// `goal` (notes §3): every row is renormalised over the successors from which
+    /// the goal is reachable; states that cannot reach it lose all outgoing mass
+    /// (they are never entered). Returns the restricted chain and the reach set.
+    pub fn toward(&self, goal: usize) -> Result<(Chain, Vec<bool>), GenerateError> {
+        if goal >= self.k {
+            return Err(GenerateError::NoSuchState {
+                state: goal,
+                count: self.k,
+            });
+        }
+        if !self.terminal[goal] {
+            return Err(GenerateError::GoalNotTerminal {
+                state: goal,
+                terminals: (0..self.k).filter(|&i| self.terminal[i]).collect(),
+            });
+        }
+        let reach = self.reaching(goal);
+        let mut out = self.clone();
+        for i in 0..self.k {
+            let row = &mut out.transitions[i * self.k..(i + 1) * self.k];
+            for (j, a) in row.iter_mut().enumerate() {
+                if !reach[j] || !reach[i] {
+                    *a = 0.0;
+                }
+            }
+            let total: f64 = row.iter().sum();
+            if total > 0.0 {
+                row.iter_mut().for_each(|a| *a /= total);
+            }
+        }
+        Ok((out, reach))
+    }
+
+    /// `P(the chain ends in terminal state g | it is in state i now)`, as a
+    /// `K × K` matrix (column `g` is zero for non-terminal `g`). Computed by
+    /// iterating `h ← a·h` with the terminal states fixed, to convergence.
+    pub fn absorption(&self) -> DMatrix<f64> {
+        let k = self.k;
+        let mut h = DMatrix::zeros(k, k);
+        for g in (0..k).filter(|&g| self.terminal[g]) {
+            h[(g, g)] = 1.0;
+        }
+        for _ in 0..100_000 {
+            let mut change: f64 = 0.0;
+            for i in (0..k).filter(|&i| !self.terminal[i]) {
+                for g in (0..k).filter(|&g| self.terminal[g]) {
+                    let v: f64 = (0..k).map(|j| self.transition(i, j) * h[(j, g)]).sum();
+                    change = change.max((v - h[(i, g)]).abs());
+                    h[(i, g)] = v;
+                }
+            }
+            if change < 1e-13 {
+                break;
+            }
+        }
+        h
+    }
+}
+
+/// Gaussian observation log-likelihoods `log N(ξ | μ_i, Σ_i)`.
+#[derive(Debug, Clone)]
+pub struct Emissions {
+    means: Vec<DVector<f64>>,
+    /// Lower Cholesky factors `L_i` of `Σ_i`.
+    factors: Vec<DMatrix<f64>>,
+    /// `−½(D·ln 2π + ln|Σ_i|)`.
+    log_norm: Vec<f64>,
+}
+
+impl Emissions {
+    /// Factorises every covariance of a (valid) model.
+    pub fn new(model: &Model) -> Self {
+        let d = model.dimension() as f64;
+        let mut factors = Vec::with_capacity(model.state_count());
+        let mut log_norm = Vec::with_capacity(model.state_count());
+        for s in &model.covariances {
+            let l = s
+                .clone()
+                .cholesky()
+                .expect("a validated model has positive definite covariances")
+                .unpack();
+            let log_det: f64 = 2.0 * l.diagonal().iter().map(|x| x.ln()).sum::<f64>();
+            log_norm.push(-0.5 * (d * (2.0 * std::f64::consts::PI).ln() + log_det));
+            factors.push(l);
+        }
+        Self {
+            means: model.means.clone(),
+            factors,
+            log_norm,
+        }
+    }
+
+    /// `D`.
+    pub fn dimension(&self) -> usize {
+        self.means.first().map_or(0, |m| m.len())
+    }
+
+    /// Writes `log N(x | μ_i, Σ_i)` for every state into `out`.
+    pub fn log_likelihoods(&self, x: &[f64], out: &mut [f64]) {
+        let d = x.len();
+        let mut z = vec![0.0; d];
+        for (i, o) in out.iter_mut().enumerate() {
+            // Solve L z = x − μ by forward substitution; the Mahalanobis distance is ‖z‖².
+            let l = &self.factors[i];
+            let mu = &self.means[i];
+            let mut m2 = 0.0;
+            for r in 0..d {
+                let mut v = x[r] - mu[r];
+                for c in 0..r {
+                    v -= l[(r, c)] * z[c];
+                }
+                z[r] = v / l[(r, r)];
+                m2 += z[r] * z[r];
+            }
+            *o = self.log_norm[i] - 0.5 * m2;
+        }
+    }
+}
+
+/// The forward table `β_t(i, r)`, advanced one step at a time.
+#[derive(Debug, Clone)]
+pub struct ForwardFilter<'c> {
+    chain: &'c Chain,
+    /// `β_t(i, r)` at `[i·d_max + r − 1]`, normalised to sum 1.
+    table: Vec<f64>,
+    /// `E(i)`, scratch.
+    entry: Vec<f64>,
+    /// `Σ_t ln c_t`: the log of the product of the normalisers.
+    log_scale: f64,
+}
+
+impl<'c> ForwardFilter<'c> {
+    /// Starts at `t = 1` with `β_1(i, r) = start_i · p_i(r)` (before any observation).
+    /// `start` must be a distribution over the states.
+    pub fn new(chain: &'c Chain, start: &[f64]) -> Result<Self, GenerateError> {
+        check_distribution(start, chain.k)?;
+        let d_max = chain.durations.d_max();
+        let mut table = vec![0.0; chain.k * d_max];
+        for i in 0..chain.k {
+            let p = chain.durations.pmf(i);
+            for r in 0..d_max {
+                table[i * d_max + r] = start[i] * p[r];
+            }
+        }
+        Ok(Self::from_table(chain, table))
+    }
+
+    /// Starts with a given joint distribution over `(state, remaining)`, laid out
+    /// like [`ForwardFilter::table`].
+    pub fn from_table(chain: &'c Chain, mut table: Vec<f64>) -> Self {
+        assert_eq!(table.len(), chain.k * chain.durations.d_max());
+        let total: f64 = table.iter().sum();
+        if total > 0.0 {
+            table.iter_mut().for_each(|x| *x /= total);
+        }
+        Self {
+            chain,
+            table,
+            entry: vec![0.0; chain.k],
+            log_scale: 0.0,
+        }
+    }
+
+    /// Starts in the middle of a task, with nothing known but the model: the state
+    /// with probability `weights_i` (the priors `π_i`, which are occupancy
+    /// frequencies) and the remaining duration from the stationary residual of the
+    /// stay, `P(r | i) = S_i(r) / Σ_r' S_i(r')`.
+    pub fn stationary(chain: &'c Chain, weights: &[f64]) -> Result<Self, GenerateError> {
+        check_distribution(weights, chain.k)?;
+        let d_max = chain.durations.d_max();
+        let mut table = vec![0.0; chain.k * d_max];
+        for i in 0..chain.k {
+            let s = chain.durations.survival(i);
+            let total: f64 = s.iter().sum();
+            for r in 0..d_max {
+                table[i * d_max + r] = weights[i] * s[r] / total;
+            }
+        }
+        Ok(Self::from_table(chain, table))
+    }
+
+    /// The chain the filter runs on.
+    pub fn chain(&self) -> &'c Chain {
+        self.chain
+    }
+
+    /// `β_t(i, r)` normalised, `[i·d_max + r − 1]`.
+    pub fn table(&self) -> &[f64] {
+        &self.table
+    }
+
+    /// `Σ_t ln c_t`: with it, the unnormalised `β` is `table · exp(log_scale)`.
+    pub fn log_scale(&self) -> f64 {
+        self.log_scale
+    }
+
+    /// `h_t(i) = Σ_r β_t(i, r)`, normalised: `P(q_t = i | ξ_1..t)`.
+    pub fn occupation(&self) -> Vec<f64> {
+        let d_max = self.chain.durations.d_max();
+        self.table.chunks(d_max).map(|row| row.iter().sum()).collect()
+    }
+
+    /// `β_t(i, 1)`, normalised like the table: eq. (1)'s `α_{i,t}` up to the scale.
+    pub fn ending(&self) -> Vec<f64> {
+        let d_max = self.chain.durations.d_max();
+        self.table.chunks(d_max).map(|row| row[0]).collect()
+    }
+
+    /// The most probable state now (lowest index on ties).
+    pub fn most_likely_state(&self) -> usize {
+        argmax(&self.occupation())
+    }
+
+    /// Weighs the current step by the observation log-likelihoods
+    /// `log N(ξ_t | μ_i, Σ_i)` and renormalises. Fails, changing nothing, when the
+    /// observation has zero probability under every state the table allows.
+    pub fn observe(&mut self, log_likelihoods: &[f64]) -> Result<(), GenerateError> {
+        let d_max = self.chain.durations.d_max();
+        let top = log_likelihoods
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let weights: Vec<f64> = log_likelihoods.iter().map(|l| (l - top).exp()).collect();
+        let total: f64 = self
+            .table
+            .chunks(d_max)
+            .zip(&weights)
+            .map(|(row, w)| w * row.iter().sum::<f64>())
+            .sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return Err(GenerateError::ImpossibleObservation { index: 0 });
+        }
+        for (row, w) in self.table.chunks_mut(d_max).zip(&weights) {
+            row.iter_mut().for_each(|x| *x *= w / total);
+        }
+        self.log_scale += top + total.ln();
+        Ok(())
+    }
+
+    /// Moves from `t` to `t + 1` without an observation (`N_{t+1,i} = 1`).
+    pub fn advance(&mut self) {
+        let chain = self.chain;
+        let (k, d_max) = (chain.k, chain.durations.d_max());
+        // E(i) = Σ_j β_t(j, 1) a_ji: stays of j that end now enter i.
+        self.entry.iter_mut().for_each(|e| *e = 0.0);
+        for j in 0..k {
+            let ending = self.table[j * d_max];
+            if ending > 0.0 && !chain.terminal[j] {
+                for (e, a) in self.entry.iter_mut().zip(chain.row(j)) {
+                    *e += ending * a;
+                }
+            }
+        }
+        let mut total = 0.0;
+        for i in 0..k {
+            let row = &mut self.table[i * d_max..(i + 1) * d_max];
+            let absorbed = if chain.terminal[i] { row[0] } else { 0.0 };
+            let e = self.entry[i];
+            let p = chain.durations.pmf(i);
+            for r in 0..d_max - 1 {
+                row[r] = row[r + 1] + e * p[r];
+            }
+            row[d_max - 1] = e * p[d_max - 1];
+            row[0] += absorbed;
+            total += row.iter().sum::<f64>();
+        }
+        // Mass is conserved up to rounding; renormalise all the same.
+        if total > 0.0 {
+            self.table.iter_mut().for_each(|x| *x /= total);
+            self.log_scale += total.ln();
+        }
+    }
+}
+
+/// Where in the task the arm is, estimated from a window of its own samples:
+/// `P(state, remaining duration | ξ_1..T)` at the last sample (notes §3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Situation {
+    /// `K × d_max` joint distribution, `[i·d_max + r − 1]`.
+    pub table: Vec<f64>,
+    /// `d_max` of the table.
+    pub d_max: usize,
+    /// `P(q_T = i | ξ_1..T)`.
+    pub state_probabilities: Vec<f64>,
+    /// `argmax_i` of [`Situation::state_probabilities`].
+    pub most_likely_state: usize,
+    /// Index in the window from which the estimate is drawn: 0, unless a sample
+    /// was impossible under the model's dynamics and the filter restarted there.
+    pub restarted_at: usize,
+}
+
+pub(crate) fn argmax(v: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &x) in v.iter().enumerate() {
+        if x > v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+pub(crate) fn check_distribution(p: &[f64], k: usize) -> Result<(), GenerateError> {
+    if p.len() != k {
+        return Err(GenerateError::BadStartDistribution(format!(
+            "{} entries for {k} states",
+            p.len()
+        )));
+    }
+    if p.iter().any(|x| !x.is_finite() || *x < 0.0) {
+        return Err(GenerateError::BadStartDistribution(
+            "entries must be finite and non-negative".into(),
+        ));
+    }
+    let total: f64 = p.iter().sum();
+    if (total - 1.0).abs() > 1e-6 {
+        return Err(GenerateError::BadStartDistribution(format!(
+            "sums to {total}, not 1"
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,252 @@
+//! State-sequence generation (Sec. III-C, III-D; notes §3).
+//!
+//! A [`Generator`] is a model prepared for sampling: its chain, its duration
+//! tables and its Gaussian factors, built once per model revision. It produces
+//! `q_1 … q_T` deterministically (argmax of the duration-only forward variable) or
+//! stochastically (states and durations drawn with an RNG passed in), from any
+//! [`Start`], optionally conditioned on reaching a chosen terminal state.
+
+use rand::Rng;
+
+use crate::duration::{sample_index, DurationSettings};
+use crate::error::GenerateError;
+use crate::forward::{argmax, check_distribution, Chain, Emissions, ForwardFilter, Situation};
+use crate::model::Model;
+
+/// Where a generated sequence starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// The model's initial distribution `Π`, each stay fresh.
+    Initial,
+    /// A given state, its stay fresh.
+    State(usize),
+    /// A given distribution over states, each stay fresh.
+    Distribution(Vec<f64>),
+    /// A given state in which `elapsed` steps have already been spent: the rest of
+    /// the stay is drawn from `p_i(elapsed + r)`, renormalised.
+    Elapsed { state: usize, elapsed: usize },
+    /// The situation estimated from a window of observations
+    /// ([`Generator::situation`]).
+    Situation(Situation),
+}
+
+/// A model prepared for sampling and state estimation.
+#[derive(Debug, Clone)]
+pub struct Generator {
+    chain: Chain,
+    emissions: Emissions,
+    initial: Vec<f64>,
+    priors: Vec<f64>,
+}
+
+impl Generator {
+    /// Prepares a (valid) model.
+    pub fn new(model: &Model, settings: DurationSettings) -> Result<Self, GenerateError> {
+        Ok(Self {
+            chain: Chain::new(model, settings)?,
+            emissions: Emissions::new(model),
+            initial: model.initial.clone(),
+            priors: model.priors.clone(),
+        })
+    }
+
+    /// The semi-Markov chain.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// The Gaussian observation model.
+    pub fn emissions(&self) -> &Emissions {
+        &self.emissions
+    }
+
+    /// `K`.
+    pub fn state_count(&self) -> usize {
+        self.chain.state_count()
+    }
+
+    /// Estimates where in the task a window of samples (oldest first, one every
+    /// `dt`) ends: the observation-conditioned forward variable over the window,
+    /// started from the stationary distribution (the window starts mid-task).
+    /// A single sample gives `P(i | ξ) ∝ π_i N(ξ | μ_i, Σ_i)`. If a sample is
+    /// impossible under the model's dynamics given the ones before it, the
+    /// estimate restarts at that sample (see [`Situation::restarted_at`]).
+    pub fn situation<S: AsRef<[f64]>>(&self, window: &[S]) -> Result<Situation, GenerateError> {
+        if window.is_empty() {
+            return Err(GenerateError::NoObservations);
+        }
+        let d = self.emissions.dimension();
+        let mut log_lik = vec![0.0; self.state_count()];
+        let mut filter = ForwardFilter::stationary(&self.chain, &self.priors)?;
+        let mut restarted_at = 0;
+        for (index, sample) in window.iter().enumerate() {
+            let x = sample.as_ref();
+            if x.len() != d {
+                return Err(GenerateError::BadObservation {
+                    index,
+                    reason: format!("{} values, the model has {d} dimensions", x.len()),
+                });
+            }
+            if x.iter().any(|v| !v.is_finite()) {
+                return Err(GenerateError::BadObservation {
+                    index,
+                    reason: "not a finite number".into(),
+                });
+            }
+            self.emissions.log_likelihoods(x, &mut log_lik);
+            if index > 0 {
+                filter.advance();
+            }
+            if filter.observe(&log_lik).is_err() {
+                filter = ForwardFilter::stationary(&self.chain, &self.priors)?;
+                filter
+                    .observe(&log_lik)
+                    .map_err(|_| GenerateError::ImpossibleObservation { index })?;
+                restarted_at = index;
+            }
+        }
+        let state_probabilities = filter.occupation();
+        Ok(Situation {
+            table: filter.table().to_vec(),
+            d_max: self.chain.durations().d_max(),
+            most_likely_state: argmax(&state_probabilities),
+            state_probabilities,
+            restarted_at,
+        })
+    }
+
+    /// `P(the task ends in terminal g)` for each terminal state `g`, given the
+    /// current state probabilities: `Σ_i P(i)·P(absorbed in g | i)`.
+    pub fn goal_probabilities(&self, state_probabilities: &[f64]) -> Vec<(usize, f64)> {
+        let h = self.chain.absorption();
+        (0..self.state_count())
+            .filter(|&g| self.chain.is_terminal(g))
+            .map(|g| {
+                let p = state_probabilities
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| p * h[(i, g)])
+                    .sum();
+                (g, p)
+            })
+            .collect()
+    }
+
+    /// `q_t = argmax_i h_t(i)` of the duration-only forward variable, `t = 1..steps`.
+    pub fn deterministic(
+        &self,
+        start: &Start,
+        steps: usize,
+        goal: Option<usize>,
+    ) -> Result<Vec<usize>, GenerateError> {
+        let (chain, table) = self.prepare(start, goal)?;
+        let chain = chain.as_ref().unwrap_or(&self.chain);
+        let mut filter = ForwardFilter::from_table(chain, table);
+        let mut states = Vec::with_capacity(steps);
+        for t in 0..steps {
+            if t > 0 {
+                filter.advance();
+            }
+            states.push(filter.most_likely_state());
+        }
+        Ok(states)
+    }
+
+    /// Draws `q_1..q_steps`: the first state and its (remaining) duration from the
+    /// start, the next state from row `a_i·`, its duration from `p_j`, and so on;
+    /// a terminal state holds to the end of the horizon.
+    pub fn stochastic<R: Rng + ?Sized>(
+        &self,
+        start: &Start,
+        steps: usize,
+        goal: Option<usize>,
+        rng: &mut R,
+    ) -> Result<Vec<usize>, GenerateError> {
+        let (chain, table) = self.prepare(start, goal)?;
+        let chain = chain.as_ref().unwrap_or(&self.chain);
+        let d_max = chain.durations().d_max();
+        let cell = sample_index(&table, rng);
+        let (mut state, mut left) = (cell / d_max, cell % d_max + 1);
+        let mut states = Vec::with_capacity(steps);
+        while states.len() < steps {
+            let n = left.min(steps - states.len());
+            states.extend(std::iter::repeat_n(state, n));
+            if chain.is_terminal(state) {
+                left = usize::MAX;
+                continue;
+            }
+            state = sample_index(chain.row(state), rng);
+            left = chain.durations().sample(state, rng);
+        }
+        Ok(states)
+    }
+
+    /// The chain to run (restricted toward the goal, if any) and the start table
+    /// `P(state, remaining)`.
+    fn prepare(
+        &self,
+        start: &Start,
+        goal: Option<usize>,
+    ) -> Result<(Option<Chain>, Vec<f64>), GenerateError> {
+        let k = self.state_count();
+        let durations = self.chain.durations();
+        let d_max = durations.d_max();
+        let fresh = |w: &[f64]| -> Vec<f64> {
+            (0..k)
+                .flat_map(|i| durations.pmf(i).iter().map(move |p| w[i] * p))
+                .collect()
+        };
+        let one_hot = |s: usize| -> Result<Vec<f64>, GenerateError> {
+            if s >= k {
+                return Err(GenerateError::NoSuchState { state: s, count: k });
+            }
+            let mut w = vec![0.0; k];
+            w[s] = 1.0;
+            Ok(w)
+        };
+        let mut table = match start {
+            Start::Initial => fresh(&self.initial),
+            Start::State(s) => fresh(&one_hot(*s)?),
+            Start::Distribution(w) => {
+                check_distribution(w, k)?;
+                fresh(w)
+            }
+            Start::Elapsed { state, elapsed } => {
+                one_hot(*state)?;
+                let mut table = vec![0.0; k * d_max];
+                table[state * d_max..(state + 1) * d_max]
+                    .copy_from_slice(&durations.remaining_pmf(*state, *elapsed));
+                table
+            }
+            Start::Situation(s) => {
+                if s.d_max != d_max || s.table.len() != k * d_max {
+                    return Err(GenerateError::BadStartDistribution(
+                        "the situation was estimated with another model or settings".into(),
+                    ));
+                }
+                s.table.clone()
+            }
+        };
+        let chain = match goal {
+            None => None,
+            Some(g) => {
+                let (restricted, reach) = self.chain.toward(g)?;
+                for (i, row) in table.chunks_mut(d_max).enumerate() {
+                    if !reach[i] {
+                        row.iter_mut().for_each(|x| *x = 0.0);
+                    }
+                }
+                Some(restricted)
+            }
+        };
+        let total: f64 = table.iter().sum();
+        if !(total > 0.0) {
+            return Err(match goal {
+                Some(g) => GenerateError::GoalUnreachable { goal: g },
+                None => GenerateError::BadStartDistribution("no probability mass".into()),
+            });
+        }
+        table.iter_mut().for_each(|x| *x /= total);
+        Ok((chain, table))
+    }
+}

@@ -1,0 +1,443 @@
+//! Online HSMM learning: Algorithm 1 of the paper, made exact in section 1 of the
+//! algorithm notes.
+//!
+//! DP-means assigns each sample to the nearest Gaussian or creates a new one; the
+//! assigned Gaussian gets the count form of the MAP update; transition counts,
+//! start counts and Welford duration statistics are kept alongside. No sample is
+//! ever stored: the memory is `O(K·D² + K²)` whatever the number of samples.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::LearnError;
+use crate::model::{LearningStatistics, Model};
+
+/// `⟨λ, γ⟩`, checked once: both finite and positive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnerParams {
+    lambda: f64,
+    gamma: f64,
+}
+
+impl LearnerParams {
+    /// `lambda`: distance threshold for a new state (Euclidean, in the units of the
+    /// samples); `gamma`: covariance regulariser added to every covariance.
+    pub fn new(lambda: f64, gamma: f64) -> Result<Self, LearnError> {
+        for (name, value) in [("lambda", lambda), ("gamma", gamma)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(LearnError::BadParameter { name, value });
+            }
+        }
+        Ok(Self { lambda, gamma })
+    }
+
+    /// `λ`.
+    pub fn lambda(&self) -> f64 {
+        self.lambda
+    }
+
+    /// `γ`.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+}
+
+/// One Gaussian and its statistics.
+#[derive(Debug, Clone)]
+struct State {
+    /// `n_i`.
+    count: u64,
+    /// `μ_i`.
+    mean: DVector<f64>,
+    /// `Σ_i`; only its lower triangle is updated, then mirrored.
+    covariance: DMatrix<f64>,
+    /// `s_i`.
+    starts: u64,
+    /// `m_i`, `μ^D_i`, `M2_i` (Welford).
+    runs: u64,
+    duration_mean: f64,
+    duration_m2: f64,
+}
+
+/// The run in progress within the current demonstration.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    state: usize,
+    length: u64,
+}
+
+/// What [`OnlineLearner::observe`] did with a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Assignment {
+    /// `q_t`, the state the sample was assigned to.
+    pub state: usize,
+    /// Whether that state was created for this sample.
+    pub created: bool,
+}
+
+/// The online learner (Algorithm 1).
+///
+/// ```
+/// use hsmm::{LearnerParams, OnlineLearner};
+/// let params = LearnerParams::new(0.5, 1e-3).unwrap();
+/// let mut learner = OnlineLearner::new(params, vec!["x".into()], 0.01).unwrap();
+/// learner.begin_demonstration();
+/// for t in 0..100 {
+///     learner.observe(&[t as f64 * 0.01]).unwrap();
+/// }
+/// learner.end_demonstration();
+/// let model = learner.model().unwrap();
+/// assert_eq!(model.state_count(), 2);
+/// ```
+#[derive(Debug, Clone)]
+pub struct OnlineLearner {
+    params: LearnerParams,
+    dimension_names: Vec<String>,
+    dt: f64,
+    model_id: String,
+    revision: u64,
+    states: Vec<State>,
+    /// `c_ij`, grown with the states; diagonal stays zero.
+    transition_counts: Vec<Vec<u64>>,
+    /// `Some` while a demonstration is running; the inner option is the open run.
+    demonstration: Option<Option<Run>>,
+    /// Scratch for `ξ_t − μ`, so that `observe` does not allocate.
+    scratch: Vec<f64>,
+}
+
+impl OnlineLearner {
+    /// A learner with no states yet, for samples of the given dimensions taken
+    /// every `dt` seconds.
+    pub fn new(
+        params: LearnerParams,
+        dimension_names: Vec<String>,
+        dt: f64,
+    ) -> Result<Self, LearnError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(LearnError::BadParameter {
+                name: "dt",
+                value: dt,
+            });
+        }
+        check_names(&dimension_names)?;
+        let d = dimension_names.len();
+        Ok(Self {
+            params,
+            dimension_names,
+            dt,
+            model_id: String::new(),
+            revision: 0,
+            states: Vec::new(),
+            transition_counts: Vec::new(),
+            demonstration: None,
+            scratch: vec![0.0; d],
+        })
+    }
+
+    /// Continues learning from a saved model (its `λ`, `γ`, `dt`, revision and id).
+    /// The model must be valid and carry its learning statistics.
+    pub fn from_model(model: &Model) -> Result<Self, LearnError> {
+        model.validate()?;
+        let stats = model.statistics.as_ref().ok_or(LearnError::NoStatistics)?;
+        let params = LearnerParams::new(model.lambda, model.gamma)?;
+        let mut learner = Self::new(params, model.dimension_names.clone(), model.dt)?;
+        learner.model_id = model.model_id.clone();
+        learner.revision = model.revision;
+        learner.transition_counts = stats.transition_counts.clone();
+        learner.states = (0..model.state_count())
+            .map(|i| State {
+                count: stats.state_counts[i],
+                mean: model.means[i].clone(),
+                covariance: model.covariances[i].clone(),
+                starts: stats.start_counts[i],
+                runs: model.duration_counts[i],
+                duration_mean: model.duration_means[i],
+                duration_m2: stats.duration_m2[i],
+            })
+            .collect();
+        Ok(learner)
+    }
+
+    /// Sets the identity written into models (see [`Model::model_id`]).
+    pub fn set_model_id(&mut self, id: impl Into<String>) {
+        self.model_id = id.into();
+    }
+
+    /// The parameters `⟨λ, γ⟩`.
+    pub fn params(&self) -> LearnerParams {
+        self.params
+    }
+
+    /// The sampling period the learner assumes.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The dimension names.
+    pub fn dimension_names(&self) -> &[String] {
+        &self.dimension_names
+    }
+
+    /// `K`.
+    pub fn state_count(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Grows by at least one whenever any parameter of the model changes.
+    pub fn revision(&self) -> u64 {
+        self.revision
+    }
+
+    /// Whether a demonstration is running.
+    pub fn in_demonstration(&self) -> bool {
+        self.demonstration.is_some()
+    }
+
+    /// Starts a demonstration (`prev := none`). A demonstration already running
+    /// is ended first, so that its last run is counted.
+    pub fn begin_demonstration(&mut self) {
+        self.end_demonstration();
+        self.demonstration = Some(None);
+    }
+
+    /// Learns from one sample `ξ_t` (steps 1 and 2 of the notes). A sample of the
+    /// wrong size or with a non-finite value is refused and changes nothing.
+    pub fn observe(&mut self, sample: &[f64]) -> Result<Assignment, LearnError> {
+        let Some(run) = self.demonstration else {
+            return Err(LearnError::NoDemonstration);
+        };
+        self.check_sample(sample)?;
+        let assignment = self.assign(sample);
+        let q = assignment.state;
+        // Step 2: the sequence statistics.
+        let run = match run {
+            None => {
+                self.states[q].starts += 1;
+                Run {
+                    state: q,
+                    length: 1,
+                }
+            }
+            Some(r) if r.state == q => Run {
+                state: q,
+                length: r.length + 1,
+            },
+            Some(r) => {
+                self.close_run(r);
+                self.transition_counts[r.state][q] += 1;
+                Run {
+                    state: q,
+                    length: 1,
+                }
+            }
+        };
+        self.demonstration = Some(Some(run));
+        self.revision += 1;
+        Ok(assignment)
+    }
+
+    /// Ends the demonstration: the last state's run is closed (its duration counts).
+    /// Does nothing when no demonstration is running; an empty demonstration
+    /// changes nothing.
+    pub fn end_demonstration(&mut self) {
+        if let Some(Some(run)) = self.demonstration.take() {
+            self.close_run(run);
+            self.revision += 1;
+        }
+    }
+
+    /// Abandons the running demonstration without closing its last run (e.g. when
+    /// the input stream broke). Samples already learned stay learned.
+    pub fn abort_demonstration(&mut self) {
+        self.demonstration = None;
+    }
+
+    /// `θ*`: the model as it stands, or `None` before the first sample.
+    /// A run still open is not counted in the durations until the demonstration ends.
+    pub fn model(&self) -> Option<Model> {
+        if self.states.is_empty() {
+            return None;
+        }
+        let k = self.states.len();
+        let n_total: u64 = self.states.iter().map(|s| s.count).sum();
+        let s_total: u64 = self.states.iter().map(|s| s.starts).sum();
+        let transitions = DMatrix::from_fn(k, k, |i, j| {
+            let row_total: u64 = self.transition_counts[i].iter().sum();
+            if row_total == 0 {
+                0.0
+            } else {
+                self.transition_counts[i][j] as f64 / row_total as f64
+            }
+        });
+        Some(Model {
+            model_id: self.model_id.clone(),
+            revision: self.revision,
+            dimension_names: self.dimension_names.clone(),
+            dt: self.dt,
+            lambda: self.params.lambda,
+            gamma: self.params.gamma,
+            priors: self
+                .states
+                .iter()
+                .map(|s| s.count as f64 / n_total as f64)
+                .collect(),
+            initial: self
+                .states
+                .iter()
+                .map(|s| s.starts as f64 / s_total as f64)
+                .collect(),
+            means: self.states.iter().map(|s| s.mean.clone()).collect(),
+            covariances: self.states.iter().map(|s| s.covariance.clone()).collect(),
+            transitions,
+            duration_counts: self.states.iter().map(|s| s.runs).collect(),
+            duration_means: self.states.iter().map(|s| s.duration_mean).collect(),
+            duration_variances: self
+                .states
+                .iter()
+                .map(|s| {
+                    if s.runs >= 2 {
+                        s.duration_m2 / (s.runs - 1) as f64
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            statistics: Some(LearningStatistics {
+                state_counts: self.states.iter().map(|s| s.count).collect(),
+                start_counts: self.states.iter().map(|s| s.starts).collect(),
+                transition_counts: self.transition_counts.clone(),
+                duration_m2: self.states.iter().map(|s| s.duration_m2).collect(),
+            }),
+        })
+    }
+
+    fn check_sample(&self, sample: &[f64]) -> Result<(), LearnError> {
+        if sample.len() != self.dimension_names.len() {
+            return Err(LearnError::WrongDimension {
+                expected: self.dimension_names.len(),
+                found: sample.len(),
+            });
+        }
+        if let Some((index, &value)) = sample.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(LearnError::NotFinite {
+                index,
+                name: self.dimension_names[index].clone(),
+                value,
+            });
+        }
+        Ok(())
+    }
+
+    /// Step 1: DP-means assignment and the MAP update of the assigned Gaussian.
+    fn assign(&mut self, x: &[f64]) -> Assignment {
+        // argmin_i ‖ξ − μ_i‖₂, lowest index on ties (strict `<`). Squared distances
+        // order the same way; λ is compared against the plain norm.
+        let mut best: Option<(usize, f64)> = None;
+        for (i, s) in self.states.iter().enumerate() {
+            let d2: f64 = s
+                .mean
+                .iter()
+                .zip(x)
+                .map(|(m, xi)| (xi - m) * (xi - m))
+                .sum();
+            if best.is_none_or(|(_, b)| d2 < b) {
+                best = Some((i, d2));
+            }
+        }
+        match best {
+            Some((q, d2)) if d2.sqrt() <= self.params.lambda => {
+                self.update_state(q, x);
+                Assignment {
+                    state: q,
+                    created: false,
+                }
+            }
+            _ => {
+                self.create_state(x);
+                Assignment {
+                    state: self.states.len() - 1,
+                    created: true,
+                }
+            }
+        }
+    }
+
+    /// `n = 1, μ = ξ, Σ = γI`, and a new row and column of transition counts.
+    fn create_state(&mut self, x: &[f64]) {
+        let d = x.len();
+        self.states.push(State {
+            count: 1,
+            mean: DVector::from_column_slice(x),
+            covariance: DMatrix::identity(d, d) * self.params.gamma,
+            starts: 0,
+            runs: 0,
+            duration_mean: 0.0,
+            duration_m2: 0.0,
+        });
+        for row in &mut self.transition_counts {
+            row.push(0);
+        }
+        self.transition_counts.push(vec![0; self.states.len()]);
+    }
+
+    /// The count form of the MAP update (notes §1):
+    /// `μ' = μ + (ξ − μ)/(n+1)`,
+    /// `Σ' = n/(n+1)·(Σ + (μ − μ')(μ − μ')ᵀ) + 1/(n+1)·((ξ − μ')(ξ − μ')ᵀ + γI)`.
+    ///
+    /// With `v = ξ − μ`: `μ − μ' = −v/(n+1)` and `ξ − μ' = n·v/(n+1)`, so the update
+    /// collapses to one rank-one term, `Σ' = n/(n+1)·Σ + n/(n+1)²·vvᵀ + γ/(n+1)·I`,
+    /// which is what is computed (same value, fewer operations).
+    fn update_state(&mut self, q: usize, x: &[f64]) {
+        let gamma = self.params.gamma;
+        let s = &mut self.states[q];
+        let n = s.count as f64;
+        let v = &mut self.scratch;
+        for (vi, (xi, mi)) in v.iter_mut().zip(x.iter().zip(s.mean.iter())) {
+            *vi = xi - mi;
+        }
+        let w_old = n / (n + 1.0);
+        let w_outer = n / ((n + 1.0) * (n + 1.0));
+        let w_gamma = gamma / (n + 1.0);
+        let d = x.len();
+        for c in 0..d {
+            for r in c..d {
+                let mut value = w_old * s.covariance[(r, c)] + w_outer * v[r] * v[c];
+                if r == c {
+                    value += w_gamma;
+                }
+                s.covariance[(r, c)] = value;
+                s.covariance[(c, r)] = value;
+            }
+        }
+        for (m, vi) in s.mean.iter_mut().zip(v.iter()) {
+            *m += vi / (n + 1.0);
+        }
+        s.count += 1;
+    }
+
+    /// Step 3: close a run of state `i` with length `d` (Welford).
+    fn close_run(&mut self, run: Run) {
+        let s = &mut self.states[run.state];
+        let d = run.length as f64;
+        s.runs += 1;
+        let delta = d - s.duration_mean;
+        s.duration_mean += delta / s.runs as f64;
+        s.duration_m2 += delta * (d - s.duration_mean);
+    }
+}
+
+fn check_names(names: &[String]) -> Result<(), LearnError> {
+    if names.is_empty() {
+        return Err(LearnError::BadDimensions("no dimension names".into()));
+    }
+    for (i, name) in names.iter().enumerate() {
+        if name.is_empty() {
+            return Err(LearnError::BadDimensions(format!("name {i} is empty")));
+        }
+        if names[..i].contains(name) {
+            return Err(LearnError::BadDimensions(format!(
+                "{name:?} appears twice"
+            )));
+        }
+    }
+    Ok(())
+}

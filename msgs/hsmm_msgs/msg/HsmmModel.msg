@@ -1,0 +1,39 @@
+# A hidden semi-Markov model learned online (theta* of Algorithm 1), in compact form.
+# Published by operator_node on /hsmm/model (reliable, transient-local, keep-last 1)
+# only when the model changed. K states of dimension D; every matrix is row-major.
+
+builtin_interfaces/Time stamp
+
+# Identity of the learning history: kept when learning resumes from a saved model,
+# new when learning starts from scratch. revision grows with every change.
+string model_id
+uint64 revision
+
+# Sampling period of the learner, in seconds. Durations below are in steps of dt.
+float64 dt
+
+# Names of the D dimensions (joint names), in the order used by means and covariances.
+string[] dimension_names
+
+# DP-means distance threshold (lambda) and covariance regulariser (gamma).
+float64 distance_threshold
+float64 covariance_regularizer
+
+# Per state (length K): state priors pi_i and initial-state probabilities Pi_i.
+float64[] priors
+float64[] initial
+
+# K*D means, row-major (state by state).
+float64[] means
+
+# K*D*(D+1)/2: the lower triangle of each covariance, row by row
+# (S00, S10, S11, S20, S21, S22, ...), state by state.
+float64[] covariances
+
+# K*K transition probabilities a_ij, row-major; an all-zero row is a terminal state.
+float64[] transitions
+
+# Per state (length K): completed runs, mean and variance of the duration in steps.
+uint64[] duration_counts
+float64[] duration_means
+float64[] duration_variances
