@@ -59,7 +59,11 @@ impl DurationModel {
     pub fn new(model: &Model, settings: DurationSettings) -> Result<Self, GenerateError> {
         settings.validate()?;
         let k = model.state_count();
-        let sigma = |i: usize| model.duration_variances[i].max(settings.min_variance).sqrt();
+        let sigma = |i: usize| {
+            model.duration_variances[i]
+                .max(settings.min_variance)
+                .sqrt()
+        };
         let d_max = (0..k)
             .map(|i| (model.duration_means[i] + 4.0 * sigma(i)).ceil() as usize)
             .max()

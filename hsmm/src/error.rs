@@ -66,6 +66,9 @@ pub enum ModelError {
     /// A transition row that is neither stochastic nor all zero (terminal).
     #[error("transitions of state {state} sum to {sum}: a row must sum to 1, or be all zero for a terminal state")]
     BadTransitionRow { state: usize, sum: f64 },
+    /// A terminal state (no way out) whose end probability is not 1.
+    #[error("end_probabilities of state {state} is {value}, but the state is terminal (no outgoing transition), so it must be 1")]
+    TerminalMustEnd { state: usize, value: f64 },
     /// A covariance that is not symmetric.
     #[error("covariance of state {state} is not symmetric")]
     NotSymmetric { state: usize },
@@ -110,7 +113,7 @@ pub enum LearnError {
     #[error("no demonstration is running: call begin_demonstration first")]
     NoDemonstration,
     /// Resuming from a model that has no learning statistics.
-    #[error("the model carries no learning statistics (state_counts, start_counts, transition_counts, duration_m2), so learning cannot resume from it")]
+    #[error("the model carries no learning statistics (state_counts, start_counts, transition_counts, duration_m2, end_counts), so learning cannot resume from it")]
     NoStatistics,
     /// Resuming from an invalid model.
     #[error("cannot resume from an invalid model: {0}")]
@@ -123,11 +126,11 @@ pub enum GenerateError {
     /// A state index beyond the model.
     #[error("state {state} does not exist (the model has {count} states)")]
     NoSuchState { state: usize, count: usize },
-    /// The goal is not a terminal state.
-    #[error("goal state {state} is not a terminal state (terminal states: {terminals:?})")]
-    GoalNotTerminal {
+    /// The goal is not a state in which the task can end.
+    #[error("goal state {state} is not an end state (end states: {end_states:?})")]
+    GoalNotEndState {
         state: usize,
-        terminals: Vec<usize>,
+        end_states: Vec<usize>,
     },
     /// No sequence from the start can reach the goal.
     #[error("goal state {goal} cannot be reached from the start")]

@@ -7,14 +7,14 @@
 //!   "dimension_names": ["x", "y"], "dt": 0.01, "lambda": 0.05, "gamma": 1e-4,
 //!   "priors": [K], "initial": [K],
 //!   "means": [K lists of D], "covariances": [K lists of D lists of D],
-//!   "transitions": [K lists of K],
+//!   "transitions": [K lists of K], "end_probabilities": [K],
 //!   "duration_counts": [K], "duration_means": [K], "duration_variances": [K],
 //!   "state_counts": [K], "start_counts": [K], "transition_counts": [K lists of K],
-//!   "duration_m2": [K]
+//!   "duration_m2": [K], "end_counts": [K]
 //! }
 //! ```
-//! The last four keys are the learning statistics; they are written by the learner
-//! and needed to resume learning, and may be absent (all four together) in a model
+//! The last five keys are the learning statistics; they are written by the learner
+//! and needed to resume learning, and may be absent (all five together) in a model
 //! meant only for sampling. Reading a file always validates the model: a file that
 //! parses but describes an invalid model is an error naming the field and state.
 
@@ -45,6 +45,7 @@ pub struct ModelFile {
     means: Vec<Vec<f64>>,
     covariances: Vec<Vec<Vec<f64>>>,
     transitions: Vec<Vec<f64>>,
+    end_probabilities: Vec<f64>,
     duration_counts: Vec<u64>,
     duration_means: Vec<f64>,
     duration_variances: Vec<f64>,
@@ -56,14 +57,27 @@ pub struct ModelFile {
     transition_counts: Option<Vec<Vec<u64>>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     duration_m2: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    end_counts: Option<Vec<u64>>,
 }
 
 /// Why a JSON document is not a model.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
-    /// Not a JSON document of the model format.
-    #[error("not a model file: {0}")]
-    Parse(#[from] serde_json::Error),
+    /// Not a JSON document of the model format; `path` says where (e.g. `means[0][1]`).
+    #[error("not a valid model file: {}{source}", at(path))]
+    Parse {
+        path: String,
+        source: serde_json::Error,
+    },
+}
+
+fn at(path: &str) -> String {
+    if path.is_empty() || path == "." {
+        String::new()
+    } else {
+        format!("at {path}: ")
+    }
 }
 
 impl TryFrom<ModelFile> for Model {
@@ -88,11 +102,7 @@ impl TryFrom<ModelFile> for Model {
                     field,
                     state,
                     expected: format!("{n}x{n}"),
-                    found: format!(
-                        "{}x{}",
-                        rows.len(),
-                        rows.first().map_or(0, |r| r.len())
-                    ),
+                    found: format!("{}x{}", rows.len(), rows.first().map_or(0, |r| r.len())),
                 });
             }
             Ok(DMatrix::from_fn(n, n, |r, c| rows[r][c]))
@@ -111,18 +121,24 @@ impl TryFrom<ModelFile> for Model {
             f.start_counts,
             f.transition_counts,
             f.duration_m2,
+            f.end_counts,
         ) {
-            (None, None, None, None) => None,
-            (Some(state_counts), Some(start_counts), Some(transition_counts), Some(duration_m2)) => {
-                Some(LearningStatistics {
-                    state_counts,
-                    start_counts,
-                    transition_counts,
-                    duration_m2,
-                })
-            }
+            (None, None, None, None, None) => None,
+            (
+                Some(state_counts),
+                Some(start_counts),
+                Some(transition_counts),
+                Some(duration_m2),
+                Some(end_counts),
+            ) => Some(LearningStatistics {
+                state_counts,
+                start_counts,
+                transition_counts,
+                duration_m2,
+                end_counts,
+            }),
             _ => {
-                return Err("state_counts, start_counts, transition_counts and duration_m2 must be given all together or not at all".into())
+                return Err("state_counts, start_counts, transition_counts, duration_m2 and end_counts must be given all together or not at all".into())
             }
         };
         let model = Model {
@@ -137,6 +153,7 @@ impl TryFrom<ModelFile> for Model {
             means: f.means.into_iter().map(DVector::from_vec).collect(),
             covariances,
             transitions,
+            end_probabilities: f.end_probabilities,
             duration_counts: f.duration_counts,
             duration_means: f.duration_means,
             duration_variances: f.duration_variances,
@@ -165,16 +182,22 @@ impl From<Model> for ModelFile {
             gamma: m.gamma,
             priors: m.priors,
             initial: m.initial,
-            means: m.means.iter().map(|v| v.iter().copied().collect()).collect(),
+            means: m
+                .means
+                .iter()
+                .map(|v| v.iter().copied().collect())
+                .collect(),
             covariances: m.covariances.iter().map(rows).collect(),
             transitions: rows(&m.transitions),
+            end_probabilities: m.end_probabilities,
             duration_counts: m.duration_counts,
             duration_means: m.duration_means,
             duration_variances: m.duration_variances,
             state_counts: stats.as_ref().map(|s| s.state_counts.clone()),
             start_counts: stats.as_ref().map(|s| s.start_counts.clone()),
             transition_counts: stats.as_ref().map(|s| s.transition_counts.clone()),
-            duration_m2: stats.map(|s| s.duration_m2),
+            duration_m2: stats.as_ref().map(|s| s.duration_m2.clone()),
+            end_counts: stats.map(|s| s.end_counts),
         }
     }
 }
@@ -182,7 +205,17 @@ impl From<Model> for ModelFile {
 impl Model {
     /// Reads and validates a model from JSON text.
     pub fn from_json(text: &str) -> Result<Model, FileError> {
-        Ok(serde_json::from_str(text)?)
+        let mut de = serde_json::Deserializer::from_str(text);
+        let model: Model =
+            serde_path_to_error::deserialize(&mut de).map_err(|e| FileError::Parse {
+                path: e.path().to_string(),
+                source: e.into_inner(),
+            })?;
+        de.end().map_err(|source| FileError::Parse {
+            path: String::new(),
+            source,
+        })?;
+        Ok(model)
     }
 
     /// Writes the model as pretty JSON text.

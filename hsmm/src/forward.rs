@@ -6,15 +6,18 @@
 //! of the stay left (this one included), jointly with the observations so far:
 //!
 //! - entry: `β_1(i, r) = Π_i p_i(r) N_{1,i}`
-//! - step: `E_{t+1}(i) = Σ_j β_t(j, 1) a_ji` (stays that ended at `t` move on), then
-//!   `β_{t+1}(i, r) = (β_t(i, r+1) + E_{t+1}(i) p_i(r)) · N_{t+1,i}`
+//! - step: `E_{t+1}(i) = Σ_j (1 − τ_j) β_t(j, 1) a_ji` (stays that ended at `t` move
+//!   on), then `β_{t+1}(i, r) = (β_t(i, r+1) + E_{t+1}(i) p_i(r)) · N_{t+1,i}`
 //!
 //! which costs `O(K·d_max + K²)` a step. `β_t(i, 1)` is exactly eq. (1)'s
-//! `α_{i,t}` (a stay of `i` that ends at `t`), and `h_t(i) = Σ_r β_t(i, r)` is the
-//! probability of being in `i` at `t`. Terminal states absorb: a terminal stay whose
-//! duration has elapsed remains at `r = 1`. Every step is normalised, and the
-//! scale is accumulated in [`ForwardFilter::log_scale`], so nothing underflows.
-//! For the duration-only (generative) variable, pass no observation (`N_{s,i} = 1`).
+//! `α_{i,t}` (a stay of `i` that ends at `t`). The task ends after a stay of `i`
+//! with probability `τ_i` ([`crate::Model::end_probabilities`]; 1 for a terminal
+//! state, 0 in the paper's model otherwise): that mass is absorbed, kept in
+//! `ω_t(i) = (ω_{t−1}(i) + τ_i β_{t−1}(i, 1)) · N_{t,i}`, and the arm stays in `i`.
+//! `h_t(i) = Σ_r β_t(i, r) + ω_t(i)` is the probability of being in `i` at `t`.
+//! Every step is normalised, and the scale is accumulated in
+//! [`ForwardFilter::log_scale`], so nothing underflows. For the duration-only
+//! (generative) variable, pass no observation (`N_{s,i} = 1`).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -28,6 +31,8 @@ pub struct Chain {
     k: usize,
     /// `a_ij`, row-major.
     transitions: Vec<f64>,
+    /// `τ_i`: a stay of `i` ends the task.
+    end: Vec<f64>,
     terminal: Vec<bool>,
     durations: DurationModel,
 }
@@ -40,10 +45,20 @@ impl Chain {
             .flat_map(|i| (0..k).map(move |j| (i, j)))
             .map(|(i, j)| model.transitions[(i, j)])
             .collect();
+        let terminal: Vec<bool> = (0..k).map(|i| model.is_terminal(i)).collect();
         Ok(Self {
             k,
             transitions,
-            terminal: (0..k).map(|i| model.is_terminal(i)).collect(),
+            end: (0..k)
+                .map(|i| {
+                    if terminal[i] {
+                        1.0
+                    } else {
+                        model.end_probabilities[i]
+                    }
+                })
+                .collect(),
+            terminal,
             durations: DurationModel::new(model, settings)?,
         })
     }
@@ -68,6 +83,21 @@ impl Chain {
         self.terminal[i]
     }
 
+    /// `τ_i`: the probability that a stay of `i` ends the task.
+    pub fn end_probability(&self, i: usize) -> f64 {
+        self.end[i]
+    }
+
+    /// Whether the task can end in `i` (`τ_i > 0`).
+    pub fn is_end_state(&self, i: usize) -> bool {
+        self.end[i] > 0.0
+    }
+
+    /// Whether the chain can move from `i` to `j` (`(1 − τ_i)·a_ij > 0`).
+    fn can_move(&self, i: usize, j: usize) -> bool {
+        self.end[i] < 1.0 && self.transition(i, j) > 0.0
+    }
+
     /// The duration pmfs.
     pub fn durations(&self) -> &DurationModel {
         &self.durations
@@ -81,7 +111,7 @@ impl Chain {
         while changed {
             changed = false;
             for i in 0..self.k {
-                if !reach[i] && (0..self.k).any(|j| reach[j] && self.transition(i, j) > 0.0) {
+                if !reach[i] && (0..self.k).any(|j| reach[j] && self.can_move(i, j)) {
                     reach[i] = true;
                     changed = true;
                 }
@@ -90,10 +120,11 @@ impl Chain {
         reach
     }
 
-    /// The chain restricted to sequences that can still reach the terminal state
-    /// `goal` (notes §3): every row is renormalised over the successors from which
-    /// the goal is reachable; states that cannot reach it lose all outgoing mass
-    /// (they are never entered). Returns the restricted chain and the reach set.
+    /// The chain restricted to sequences that can still end in `goal` (notes §3):
+    /// from each state the options are the successors from which the goal is
+    /// reachable, weighted `(1 − τ_i)·a_ij`, and — in the goal alone — ending, `τ_g`;
+    /// they are renormalised. States that cannot reach the goal are never entered.
+    /// Returns the restricted chain and the reach set.
     pub fn toward(&self, goal: usize) -> Result<(Chain, Vec<bool>), GenerateError> {
         if goal >= self.k {
             return Err(GenerateError::NoSuchState {
@@ -101,43 +132,54 @@ impl Chain {
                 count: self.k,
             });
         }
-        if !self.terminal[goal] {
-            return Err(GenerateError::GoalNotTerminal {
+        if !self.is_end_state(goal) {
+            return Err(GenerateError::GoalNotEndState {
                 state: goal,
-                terminals: (0..self.k).filter(|&i| self.terminal[i]).collect(),
+                end_states: (0..self.k).filter(|&i| self.is_end_state(i)).collect(),
             });
         }
         let reach = self.reaching(goal);
         let mut out = self.clone();
         for i in 0..self.k {
+            let keep_end = if i == goal { self.end[i] } else { 0.0 };
+            let moving = 1.0 - self.end[i];
             let row = &mut out.transitions[i * self.k..(i + 1) * self.k];
             for (j, a) in row.iter_mut().enumerate() {
-                if !reach[j] || !reach[i] {
-                    *a = 0.0;
-                }
+                *a = if reach[i] && reach[j] {
+                    *a * moving
+                } else {
+                    0.0
+                };
             }
-            let total: f64 = row.iter().sum();
+            let total: f64 = row.iter().sum::<f64>() + keep_end;
             if total > 0.0 {
                 row.iter_mut().for_each(|a| *a /= total);
+                out.end[i] = keep_end / total;
+            } else {
+                out.end[i] = 1.0;
+            }
+            out.terminal[i] = row.iter().all(|&a| a == 0.0);
+            if out.terminal[i] {
+                out.end[i] = 1.0;
             }
         }
         Ok((out, reach))
     }
 
-    /// `P(the chain ends in terminal state g | it is in state i now)`, as a
-    /// `K × K` matrix (column `g` is zero for non-terminal `g`). Computed by
-    /// iterating `h ← a·h` with the terminal states fixed, to convergence.
+    /// `P(the task ends in state g | the current stay is of state i)`, as a
+    /// `K × K` matrix (column `g` is zero unless `g` is an end state), from
+    /// `h_ig = τ_i [i = g] + (1 − τ_i) Σ_j a_ij h_jg`, iterated to convergence.
     pub fn absorption(&self) -> DMatrix<f64> {
         let k = self.k;
-        let mut h = DMatrix::zeros(k, k);
-        for g in (0..k).filter(|&g| self.terminal[g]) {
-            h[(g, g)] = 1.0;
-        }
+        let mut h = DMatrix::<f64>::zeros(k, k);
+        let ends: Vec<usize> = (0..k).filter(|&g| self.is_end_state(g)).collect();
         for _ in 0..100_000 {
             let mut change: f64 = 0.0;
-            for i in (0..k).filter(|&i| !self.terminal[i]) {
-                for g in (0..k).filter(|&g| self.terminal[g]) {
-                    let v: f64 = (0..k).map(|j| self.transition(i, j) * h[(j, g)]).sum();
+            for i in 0..k {
+                for &g in &ends {
+                    let own = if i == g { self.end[i] } else { 0.0 };
+                    let moving: f64 = (0..k).map(|j| self.transition(i, j) * h[(j, g)]).sum();
+                    let v: f64 = own + (1.0 - self.end[i]) * moving;
                     change = change.max((v - h[(i, g)]).abs());
                     h[(i, g)] = v;
                 }
@@ -214,8 +256,10 @@ impl Emissions {
 #[derive(Debug, Clone)]
 pub struct ForwardFilter<'c> {
     chain: &'c Chain,
-    /// `β_t(i, r)` at `[i·d_max + r − 1]`, normalised to sum 1.
+    /// `β_t(i, r)` at `[i·d_max + r − 1]`; with `done`, normalised to sum 1.
     table: Vec<f64>,
+    /// `ω_t(i)`: the task has ended in `i`.
+    done: Vec<f64>,
     /// `E(i)`, scratch.
     entry: Vec<f64>,
     /// `Σ_t ln c_t`: the log of the product of the normalisers.
@@ -235,20 +279,24 @@ impl<'c> ForwardFilter<'c> {
                 table[i * d_max + r] = start[i] * p[r];
             }
         }
-        Ok(Self::from_table(chain, table))
+        Ok(Self::from_table(chain, table, vec![0.0; chain.k]))
     }
 
     /// Starts with a given joint distribution over `(state, remaining)`, laid out
-    /// like [`ForwardFilter::table`].
-    pub fn from_table(chain: &'c Chain, mut table: Vec<f64>) -> Self {
+    /// like [`ForwardFilter::table`], and the probabilities that the task has
+    /// already ended in each state.
+    pub fn from_table(chain: &'c Chain, mut table: Vec<f64>, mut done: Vec<f64>) -> Self {
         assert_eq!(table.len(), chain.k * chain.durations.d_max());
-        let total: f64 = table.iter().sum();
+        assert_eq!(done.len(), chain.k);
+        let total: f64 = table.iter().chain(&done).sum();
         if total > 0.0 {
             table.iter_mut().for_each(|x| *x /= total);
+            done.iter_mut().for_each(|x| *x /= total);
         }
         Self {
             chain,
             table,
+            done,
             entry: vec![0.0; chain.k],
             log_scale: 0.0,
         }
@@ -269,7 +317,7 @@ impl<'c> ForwardFilter<'c> {
                 table[i * d_max + r] = weights[i] * s[r] / total;
             }
         }
-        Ok(Self::from_table(chain, table))
+        Ok(Self::from_table(chain, table, vec![0.0; chain.k]))
     }
 
     /// The chain the filter runs on.
@@ -282,15 +330,24 @@ impl<'c> ForwardFilter<'c> {
         &self.table
     }
 
+    /// `ω_t(i)` normalised like the table: the task has ended in `i`.
+    pub fn done(&self) -> &[f64] {
+        &self.done
+    }
+
     /// `Σ_t ln c_t`: with it, the unnormalised `β` is `table · exp(log_scale)`.
     pub fn log_scale(&self) -> f64 {
         self.log_scale
     }
 
-    /// `h_t(i) = Σ_r β_t(i, r)`, normalised: `P(q_t = i | ξ_1..t)`.
+    /// `h_t(i) = Σ_r β_t(i, r) + ω_t(i)`, normalised: `P(q_t = i | ξ_1..t)`.
     pub fn occupation(&self) -> Vec<f64> {
         let d_max = self.chain.durations.d_max();
-        self.table.chunks(d_max).map(|row| row.iter().sum()).collect()
+        self.table
+            .chunks(d_max)
+            .zip(&self.done)
+            .map(|(row, w)| row.iter().sum::<f64>() + w)
+            .collect()
     }
 
     /// `β_t(i, 1)`, normalised like the table: eq. (1)'s `α_{i,t}` up to the scale.
@@ -317,14 +374,21 @@ impl<'c> ForwardFilter<'c> {
         let total: f64 = self
             .table
             .chunks(d_max)
+            .zip(&self.done)
             .zip(&weights)
-            .map(|(row, w)| w * row.iter().sum::<f64>())
+            .map(|((row, o), w)| w * (row.iter().sum::<f64>() + o))
             .sum();
         if !(total > 0.0 && total.is_finite()) {
             return Err(GenerateError::ImpossibleObservation { index: 0 });
         }
-        for (row, w) in self.table.chunks_mut(d_max).zip(&weights) {
+        for ((row, o), w) in self
+            .table
+            .chunks_mut(d_max)
+            .zip(&mut self.done)
+            .zip(&weights)
+        {
             row.iter_mut().for_each(|x| *x *= w / total);
+            *o *= w / total;
         }
         self.log_scale += top + total.ln();
         Ok(())
@@ -334,32 +398,36 @@ impl<'c> ForwardFilter<'c> {
     pub fn advance(&mut self) {
         let chain = self.chain;
         let (k, d_max) = (chain.k, chain.durations.d_max());
-        // E(i) = Σ_j β_t(j, 1) a_ji: stays of j that end now enter i.
+        // Stays of j that end now: τ_j of them end the task (ω), the rest enter
+        // successors, E(i) = Σ_j (1 − τ_j) β_t(j, 1) a_ji.
         self.entry.iter_mut().for_each(|e| *e = 0.0);
         for j in 0..k {
             let ending = self.table[j * d_max];
-            if ending > 0.0 && !chain.terminal[j] {
-                for (e, a) in self.entry.iter_mut().zip(chain.row(j)) {
-                    *e += ending * a;
+            if ending > 0.0 {
+                let tau = chain.end[j];
+                self.done[j] += tau * ending;
+                if tau < 1.0 {
+                    for (e, a) in self.entry.iter_mut().zip(chain.row(j)) {
+                        *e += (1.0 - tau) * ending * a;
+                    }
                 }
             }
         }
-        let mut total = 0.0;
+        let mut total: f64 = self.done.iter().sum();
         for i in 0..k {
             let row = &mut self.table[i * d_max..(i + 1) * d_max];
-            let absorbed = if chain.terminal[i] { row[0] } else { 0.0 };
             let e = self.entry[i];
             let p = chain.durations.pmf(i);
             for r in 0..d_max - 1 {
                 row[r] = row[r + 1] + e * p[r];
             }
             row[d_max - 1] = e * p[d_max - 1];
-            row[0] += absorbed;
             total += row.iter().sum::<f64>();
         }
         // Mass is conserved up to rounding; renormalise all the same.
         if total > 0.0 {
             self.table.iter_mut().for_each(|x| *x /= total);
+            self.done.iter_mut().for_each(|x| *x /= total);
             self.log_scale += total.ln();
         }
     }
@@ -371,6 +439,8 @@ impl<'c> ForwardFilter<'c> {
 pub struct Situation {
     /// `K × d_max` joint distribution, `[i·d_max + r − 1]`.
     pub table: Vec<f64>,
+    /// `P(the task has already ended in i)`; with the table, sums to 1.
+    pub done: Vec<f64>,
     /// `d_max` of the table.
     pub d_max: usize,
     /// `P(q_T = i | ξ_1..T)`.

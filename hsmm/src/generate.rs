@@ -108,6 +108,7 @@ impl Generator {
         let state_probabilities = filter.occupation();
         Ok(Situation {
             table: filter.table().to_vec(),
+            done: filter.done().to_vec(),
             d_max: self.chain.durations().d_max(),
             most_likely_state: argmax(&state_probabilities),
             state_probabilities,
@@ -115,12 +116,13 @@ impl Generator {
         })
     }
 
-    /// `P(the task ends in terminal g)` for each terminal state `g`, given the
-    /// current state probabilities: `Σ_i P(i)·P(absorbed in g | i)`.
+    /// `P(the task ends in g)` for each end state `g`, given the current state
+    /// probabilities: `Σ_i P(i)·P(ends in g | i)`. (For a situation, whose mass may
+    /// have ended already, see [`Generator::situation_goals`].)
     pub fn goal_probabilities(&self, state_probabilities: &[f64]) -> Vec<(usize, f64)> {
         let h = self.chain.absorption();
         (0..self.state_count())
-            .filter(|&g| self.chain.is_terminal(g))
+            .filter(|&g| self.chain.is_end_state(g))
             .map(|g| {
                 let p = state_probabilities
                     .iter()
@@ -132,6 +134,21 @@ impl Generator {
             .collect()
     }
 
+    /// `P(the task ends in g | situation)` for each end state `g`: mass that has
+    /// already ended counts for its state, active stays by [`Generator::goal_probabilities`].
+    pub fn situation_goals(&self, situation: &Situation) -> Vec<(usize, f64)> {
+        let d_max = situation.d_max;
+        let active: Vec<f64> = situation
+            .table
+            .chunks(d_max)
+            .map(|row| row.iter().sum())
+            .collect();
+        self.goal_probabilities(&active)
+            .into_iter()
+            .map(|(g, p)| (g, p + situation.done.get(g).copied().unwrap_or(0.0)))
+            .collect()
+    }
+
     /// `q_t = argmax_i h_t(i)` of the duration-only forward variable, `t = 1..steps`.
     pub fn deterministic(
         &self,
@@ -139,9 +156,9 @@ impl Generator {
         steps: usize,
         goal: Option<usize>,
     ) -> Result<Vec<usize>, GenerateError> {
-        let (chain, table) = self.prepare(start, goal)?;
+        let Prepared { chain, table, done } = self.prepare(start, goal)?;
         let chain = chain.as_ref().unwrap_or(&self.chain);
-        let mut filter = ForwardFilter::from_table(chain, table);
+        let mut filter = ForwardFilter::from_table(chain, table, done);
         let mut states = Vec::with_capacity(steps);
         for t in 0..steps {
             if t > 0 {
@@ -153,8 +170,10 @@ impl Generator {
     }
 
     /// Draws `q_1..q_steps`: the first state and its (remaining) duration from the
-    /// start, the next state from row `a_i·`, its duration from `p_j`, and so on;
-    /// a terminal state holds to the end of the horizon.
+    /// start; when a stay of `i` ends, the task ends with probability `τ_i`,
+    /// otherwise the next state is drawn from row `a_i·` and its duration from
+    /// `p_j`, and so on; once the task has ended its last state holds to the end
+    /// of the horizon (a terminal state always ends it).
     pub fn stochastic<R: Rng + ?Sized>(
         &self,
         start: &Start,
@@ -162,16 +181,28 @@ impl Generator {
         goal: Option<usize>,
         rng: &mut R,
     ) -> Result<Vec<usize>, GenerateError> {
-        let (chain, table) = self.prepare(start, goal)?;
+        let Prepared {
+            chain,
+            mut table,
+            done,
+        } = self.prepare(start, goal)?;
         let chain = chain.as_ref().unwrap_or(&self.chain);
         let d_max = chain.durations().d_max();
+        let k = self.state_count();
+        // Cells 0..K·d_max are (state, remaining); the K after them, "ended in i".
+        table.extend_from_slice(&done);
         let cell = sample_index(&table, rng);
-        let (mut state, mut left) = (cell / d_max, cell % d_max + 1);
         let mut states = Vec::with_capacity(steps);
+        if cell >= k * d_max {
+            states.resize(steps, cell - k * d_max);
+            return Ok(states);
+        }
+        let (mut state, mut left) = (cell / d_max, cell % d_max + 1);
         while states.len() < steps {
             let n = left.min(steps - states.len());
             states.extend(std::iter::repeat_n(state, n));
-            if chain.is_terminal(state) {
+            let tau = chain.end_probability(state);
+            if tau >= 1.0 || (tau > 0.0 && rng.random::<f64>() < tau) {
                 left = usize::MAX;
                 continue;
             }
@@ -181,13 +212,9 @@ impl Generator {
         Ok(states)
     }
 
-    /// The chain to run (restricted toward the goal, if any) and the start table
-    /// `P(state, remaining)`.
-    fn prepare(
-        &self,
-        start: &Start,
-        goal: Option<usize>,
-    ) -> Result<(Option<Chain>, Vec<f64>), GenerateError> {
+    /// The chain to run (restricted toward the goal, if any), the start table
+    /// `P(state, remaining)` and `P(ended in state)`.
+    fn prepare(&self, start: &Start, goal: Option<usize>) -> Result<Prepared, GenerateError> {
         let k = self.state_count();
         let durations = self.chain.durations();
         let d_max = durations.d_max();
@@ -204,6 +231,7 @@ impl Generator {
             w[s] = 1.0;
             Ok(w)
         };
+        let mut done = vec![0.0; k];
         let mut table = match start {
             Start::Initial => fresh(&self.initial),
             Start::State(s) => fresh(&one_hot(*s)?),
@@ -219,11 +247,12 @@ impl Generator {
                 table
             }
             Start::Situation(s) => {
-                if s.d_max != d_max || s.table.len() != k * d_max {
+                if s.d_max != d_max || s.table.len() != k * d_max || s.done.len() != k {
                     return Err(GenerateError::BadStartDistribution(
                         "the situation was estimated with another model or settings".into(),
                     ));
                 }
+                done.clone_from(&s.done);
                 s.table.clone()
             }
         };
@@ -236,17 +265,34 @@ impl Generator {
                         row.iter_mut().for_each(|x| *x = 0.0);
                     }
                 }
+                // Only an ending in the goal itself is compatible with the goal.
+                for (i, o) in done.iter_mut().enumerate() {
+                    if i != g {
+                        *o = 0.0;
+                    }
+                }
                 Some(restricted)
             }
         };
-        let total: f64 = table.iter().sum();
-        if !(total > 0.0) {
+        let total: f64 = table.iter().chain(&done).sum();
+        if total <= 0.0 || !total.is_finite() {
             return Err(match goal {
                 Some(g) => GenerateError::GoalUnreachable { goal: g },
                 None => GenerateError::BadStartDistribution("no probability mass".into()),
             });
         }
         table.iter_mut().for_each(|x| *x /= total);
-        Ok((chain, table))
+        done.iter_mut().for_each(|x| *x /= total);
+        Ok(Prepared { chain, table, done })
     }
+}
+
+/// A start made ready for generation.
+struct Prepared {
+    /// The goal-restricted chain, if there is a goal.
+    chain: Option<Chain>,
+    /// `P(state, remaining)`, `[i·d_max + r − 1]`.
+    table: Vec<f64>,
+    /// `P(the task has ended in i)`.
+    done: Vec<f64>,
 }

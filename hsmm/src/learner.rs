@@ -56,6 +56,8 @@ struct State {
     runs: u64,
     duration_mean: f64,
     duration_m2: f64,
+    /// `e_i`: demonstrations that ended here.
+    ends: u64,
 }
 
 /// The run in progress within the current demonstration.
@@ -78,7 +80,7 @@ pub struct Assignment {
 ///
 /// ```
 /// use hsmm::{LearnerParams, OnlineLearner};
-/// let params = LearnerParams::new(0.5, 1e-3).unwrap();
+/// let params = LearnerParams::new(0.3, 1e-3).unwrap();
 /// let mut learner = OnlineLearner::new(params, vec!["x".into()], 0.01).unwrap();
 /// learner.begin_demonstration();
 /// for t in 0..100 {
@@ -152,6 +154,7 @@ impl OnlineLearner {
                 runs: model.duration_counts[i],
                 duration_mean: model.duration_means[i],
                 duration_m2: stats.duration_m2[i],
+                ends: stats.end_counts[i],
             })
             .collect();
         Ok(learner)
@@ -235,12 +238,14 @@ impl OnlineLearner {
         Ok(assignment)
     }
 
-    /// Ends the demonstration: the last state's run is closed (its duration counts).
+    /// Ends the demonstration: the last state's run is closed (its duration counts)
+    /// and the state is counted as one the task ended in (`e_i += 1`).
     /// Does nothing when no demonstration is running; an empty demonstration
     /// changes nothing.
     pub fn end_demonstration(&mut self) {
         if let Some(Some(run)) = self.demonstration.take() {
             self.close_run(run);
+            self.states[run.state].ends += 1;
             self.revision += 1;
         }
     }
@@ -268,6 +273,17 @@ impl OnlineLearner {
                 self.transition_counts[i][j] as f64 / row_total as f64
             }
         });
+        let end_probabilities = (0..k)
+            .map(|i| {
+                let out: u64 = self.transition_counts[i].iter().sum();
+                if out == 0 {
+                    1.0
+                } else {
+                    let e = self.states[i].ends;
+                    e as f64 / (e + out) as f64
+                }
+            })
+            .collect();
         Some(Model {
             model_id: self.model_id.clone(),
             revision: self.revision,
@@ -288,6 +304,7 @@ impl OnlineLearner {
             means: self.states.iter().map(|s| s.mean.clone()).collect(),
             covariances: self.states.iter().map(|s| s.covariance.clone()).collect(),
             transitions,
+            end_probabilities,
             duration_counts: self.states.iter().map(|s| s.runs).collect(),
             duration_means: self.states.iter().map(|s| s.duration_mean).collect(),
             duration_variances: self
@@ -306,6 +323,7 @@ impl OnlineLearner {
                 start_counts: self.states.iter().map(|s| s.starts).collect(),
                 transition_counts: self.transition_counts.clone(),
                 duration_m2: self.states.iter().map(|s| s.duration_m2).collect(),
+                end_counts: self.states.iter().map(|s| s.ends).collect(),
             }),
         })
     }
@@ -372,6 +390,7 @@ impl OnlineLearner {
             runs: 0,
             duration_mean: 0.0,
             duration_m2: 0.0,
+            ends: 0,
         });
         for row in &mut self.transition_counts {
             row.push(0);
@@ -434,9 +453,7 @@ fn check_names(names: &[String]) -> Result<(), LearnError> {
             return Err(LearnError::BadDimensions(format!("name {i} is empty")));
         }
         if names[..i].contains(name) {
-            return Err(LearnError::BadDimensions(format!(
-                "{name:?} appears twice"
-            )));
+            return Err(LearnError::BadDimensions(format!("{name:?} appears twice")));
         }
     }
     Ok(())

@@ -152,7 +152,8 @@ pub fn double_integrator(d: usize, dt: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let mut a = DMatrix::identity(2 * d, 2 * d);
     a.view_mut((0, d), (d, d)).copy_from(&(&i * dt));
     let mut b = DMatrix::zeros(2 * d, d);
-    b.view_mut((0, 0), (d, d)).copy_from(&(&i * (0.5 * dt * dt)));
+    b.view_mut((0, 0), (d, d))
+        .copy_from(&(&i * (0.5 * dt * dt)));
     b.view_mut((d, 0), (d, d)).copy_from(&(&i * dt));
     (a, b)
 }

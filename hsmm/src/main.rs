@@ -16,7 +16,11 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 #[derive(Parser)]
-#[command(name = "hsmm", version, about = "Online HSMM learning, sampling and LQR reproduction")]
+#[command(
+    name = "hsmm",
+    version,
+    about = "Online HSMM learning, sampling and LQR reproduction"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -30,10 +34,10 @@ enum Command {
         #[arg(long)]
         demos: PathBuf,
         /// DP-means distance threshold λ (Euclidean, units of the samples).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         lambda: f64,
         /// Covariance regulariser γ.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         gamma: f64,
         /// Resume learning from this model instead of starting from scratch.
         #[arg(long)]
@@ -105,10 +109,10 @@ struct GenerationArgs {
 #[derive(Args)]
 struct LqrArgs {
     /// Control cost r of R = r·I (> 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     r: f64,
     /// Velocity cost q_v (≥ 0).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     qv: f64,
 }
 
@@ -227,7 +231,9 @@ fn run(cli: Cli) -> Result<()> {
             let m = read_model(&model)?;
             let tracker = Tracker::new(&m, LqrSettings::new(lqr.r, lqr.qv)?)?;
             let rows = |a: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
-                (0..a.nrows()).map(|r| a.row(r).iter().copied().collect()).collect()
+                (0..a.nrows())
+                    .map(|r| a.row(r).iter().copied().collect())
+                    .collect()
             };
             let states: Vec<_> = tracker
                 .gains()
@@ -237,7 +243,9 @@ fn run(cli: Cli) -> Result<()> {
                 .collect();
             println!(
                 "{}",
-                serde_json::to_string_pretty(&json!({"dt": m.dt, "r": lqr.r, "qv": lqr.qv, "states": states}))?
+                serde_json::to_string_pretty(
+                    &json!({"dt": m.dt, "r": lqr.r, "qv": lqr.qv, "states": states})
+                )?
             );
             Ok(())
         }
@@ -303,11 +311,17 @@ fn generate(
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
+    let mut de = serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let at = e.path().to_string();
+        anyhow::anyhow!("{}: at {at}: {}", path.display(), e.into_inner())
+    })
 }
 
 fn read_model(path: &Path) -> Result<Model> {
-    read_json(path)
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Model::from_json(&text).with_context(|| format!("{}", path.display()))
 }
 
 fn write_output(out: Option<&Path>, text: &str) -> Result<()> {
@@ -342,9 +356,12 @@ fn describe(m: &Model) -> String {
         .map(|i| format!("{i} ({:.2})", m.initial[i]))
         .collect();
     let _ = writeln!(s, "initial states: {}", starts.join(", "));
-    let terminals = m.terminal_states();
-    let _ = writeln!(s, "terminal states: {terminals:?}");
-    let _ = writeln!(s, "state  prior   duration mean ± sd (steps, runs)   next states (probability)");
+    let _ = writeln!(s, "terminal states: {:?}", m.terminal_states());
+    let _ = writeln!(s, "end states (goals): {:?}", m.end_states());
+    let _ = writeln!(
+        s,
+        "state  prior   duration mean ± sd (steps, runs)   ends   next states (probability)"
+    );
     for i in 0..k {
         let next: Vec<String> = (0..k)
             .filter(|&j| m.transitions[(i, j)] > 0.0)
@@ -352,11 +369,12 @@ fn describe(m: &Model) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "{i:>5}  {:.3}   {:>8.1} ± {:<6.1} ({:>3})          {}",
+            "{i:>5}  {:.3}   {:>8.1} ± {:<6.1} ({:>3})          {:.2}   {}",
             m.priors[i],
             m.duration_means[i],
             m.duration_variances[i].sqrt(),
             m.duration_counts[i],
+            m.end_probabilities[i],
             if next.is_empty() {
                 "terminal".to_string()
             } else {

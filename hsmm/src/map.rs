@@ -63,14 +63,22 @@ impl LinearMap {
 
     /// `Mx + b` for one point. Panics if `x` has the wrong length.
     pub fn apply_point(&self, x: &[f64]) -> Vec<f64> {
-        assert_eq!(x.len(), self.input_dimension(), "point of the wrong dimension");
+        assert_eq!(
+            x.len(),
+            self.input_dimension(),
+            "point of the wrong dimension"
+        );
         let y = &self.matrix * DVector::from_column_slice(x) + &self.offset;
         y.iter().copied().collect()
     }
 
     /// `Mv` for a velocity (no offset). Panics if `v` has the wrong length.
     pub fn apply_velocity(&self, v: &[f64]) -> Vec<f64> {
-        assert_eq!(v.len(), self.input_dimension(), "vector of the wrong dimension");
+        assert_eq!(
+            v.len(),
+            self.input_dimension(),
+            "vector of the wrong dimension"
+        );
         let y = &self.matrix * DVector::from_column_slice(v);
         y.iter().copied().collect()
     }

@@ -36,6 +36,8 @@ pub struct LearningStatistics {
     pub transition_counts: Vec<Vec<u64>>,
     /// `M2_i`: Welford's sum of squared duration deviations, in steps².
     pub duration_m2: Vec<f64>,
+    /// `e_i`: demonstrations that ended in state `i`.
+    pub end_counts: Vec<u64>,
 }
 
 /// A hidden semi-Markov model with Gaussian observations and Gaussian durations.
@@ -68,6 +70,11 @@ pub struct Model {
     pub covariances: Vec<DMatrix<f64>>,
     /// `a_ij`, K×K; each row is stochastic, or all zero for a terminal state.
     pub transitions: DMatrix<f64>,
+    /// `τ_i = e_i / (e_i + Σ_j c_ij)`: the probability that a stay of `i` ends the
+    /// task rather than moving on (1 for a terminal state). An extension of the
+    /// paper's model: without it, an end state that a demonstration ever left, if
+    /// only by noise at a cluster boundary, would never let a generated motion stop.
+    pub end_probabilities: Vec<f64>,
     /// `m_i`: completed runs of state `i`.
     pub duration_counts: Vec<u64>,
     /// `μ^D_i`, steps.
@@ -94,10 +101,18 @@ impl Model {
         self.transitions.row(state).iter().all(|&a| a == 0.0)
     }
 
-    /// Indices of the terminal states.
+    /// Indices of the terminal states (no outgoing transition).
     pub fn terminal_states(&self) -> Vec<usize> {
         (0..self.state_count())
             .filter(|&i| self.is_terminal(i))
+            .collect()
+    }
+
+    /// Indices of the states in which the task can end (`τ_i > 0`): the terminal
+    /// states and every state some demonstration ended in. These are the goals.
+    pub fn end_states(&self) -> Vec<usize> {
+        (0..self.state_count())
+            .filter(|&i| self.end_probabilities[i] > 0.0)
             .collect()
     }
 
@@ -143,6 +158,7 @@ impl Model {
         check_len("duration_counts", self.duration_counts.len(), k)?;
         check_len("duration_means", self.duration_means.len(), k)?;
         check_len("duration_variances", self.duration_variances.len(), k)?;
+        check_len("end_probabilities", self.end_probabilities.len(), k)?;
         if self.transitions.nrows() != k || self.transitions.ncols() != k {
             return Err(ModelError::Shape {
                 field: "transitions",
@@ -172,6 +188,7 @@ impl Model {
             }
             check_covariance(i, &self.covariances[i], d)?;
             check_transition_row(i, &self.transitions)?;
+            check_end_probability(i, self.end_probabilities[i], self.is_terminal(i))?;
             let (mean_d, var_d) = (self.duration_means[i], self.duration_variances[i]);
             for (field, value) in [("duration_means", mean_d), ("duration_variances", var_d)] {
                 if !value.is_finite() {
@@ -203,6 +220,7 @@ impl Model {
         check_len("start_counts", s.start_counts.len(), k)?;
         check_len("transition_counts", s.transition_counts.len(), k)?;
         check_len("duration_m2", s.duration_m2.len(), k)?;
+        check_len("end_counts", s.end_counts.len(), k)?;
         let inconsistent = |field: &'static str, state: Option<usize>| {
             Err(ModelError::Inconsistent { field, state })
         };
@@ -215,8 +233,7 @@ impl Model {
             if !close(self.priors[i], s.state_counts[i] as f64 / n_total as f64) {
                 return inconsistent("priors", Some(i));
             }
-            if s_total == 0 || !close(self.initial[i], s.start_counts[i] as f64 / s_total as f64)
-            {
+            if s_total == 0 || !close(self.initial[i], s.start_counts[i] as f64 / s_total as f64) {
                 return inconsistent("initial", Some(i));
             }
             let row = &s.transition_counts[i];
@@ -234,6 +251,15 @@ impl Model {
                 if !close(self.transitions[(i, j)], a) {
                     return inconsistent("transitions", Some(i));
                 }
+            }
+            let ends = s.end_counts[i];
+            let tau = if row_total == 0 {
+                1.0
+            } else {
+                ends as f64 / (ends + row_total) as f64
+            };
+            if !close(self.end_probabilities[i], tau) {
+                return inconsistent("end_probabilities", Some(i));
             }
             let m2 = s.duration_m2[i];
             if !m2.is_finite() || m2 < 0.0 {
@@ -333,6 +359,30 @@ fn check_covariance(i: usize, s: &DMatrix<f64>, d: usize) -> Result<(), ModelErr
     }
     if s.clone().cholesky().is_none() {
         return Err(ModelError::NotPositiveDefinite { state: i });
+    }
+    Ok(())
+}
+
+fn check_end_probability(i: usize, tau: f64, terminal: bool) -> Result<(), ModelError> {
+    if !tau.is_finite() {
+        return Err(ModelError::NotFinite {
+            field: "end_probabilities",
+            state: Some(i),
+            value: tau,
+        });
+    }
+    if !(0.0..=1.0).contains(&tau) {
+        return Err(ModelError::NotProbability {
+            field: "end_probabilities",
+            state: i,
+            value: tau,
+        });
+    }
+    if terminal && tau != 1.0 {
+        return Err(ModelError::TerminalMustEnd {
+            state: i,
+            value: tau,
+        });
     }
     Ok(())
 }

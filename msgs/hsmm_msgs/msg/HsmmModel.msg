@@ -33,6 +33,15 @@ float64[] covariances
 # K*K transition probabilities a_ij, row-major; an all-zero row is a terminal state.
 float64[] transitions
 
+# Per state (length K): probability that a stay of the state ends the task (1 for a
+# terminal state; > 0 for every state a demonstration ended in). The goals.
+float64[] end_probabilities
+
+# Per state (length K): tau_i, the probability that a stay in state i ends the task
+# rather than moving on; 1 for a terminal state. The states with tau_i > 0 are the
+# possible goals (an extension of the paper's model, see hsmm::Model).
+float64[] end_probabilities
+
 # Per state (length K): completed runs, mean and variance of the duration in steps.
 uint64[] duration_counts
 float64[] duration_means

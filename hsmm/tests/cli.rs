@@ -1,0 +1,226 @@
+//! The `hsmm` command-line tool, run as a user would.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+
+fn hsmm(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hsmm"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hsmm-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn demos_file() -> PathBuf {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let demos = common::path_demos(&mut rng, 4, 0.005);
+    let path = scratch("demos.json");
+    std::fs::write(
+        &path,
+        json!({"dt": 0.01, "dimension_names": ["x", "y"], "demonstrations": demos}).to_string(),
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn learn_info_sample_gains_reproduce() {
+    let demos = demos_file();
+    let model = scratch("model.json");
+    let (ok, _, err) = hsmm(&[
+        "learn",
+        "--demos",
+        demos.to_str().unwrap(),
+        "--lambda",
+        "0.12",
+        "--gamma",
+        "1e-4",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let m = model.to_str().unwrap();
+    let (ok, info, _) = hsmm(&["info", m]);
+    assert!(
+        ok && info.contains("terminal states") && info.contains("states, 2 dimensions"),
+        "{info}"
+    );
+    let (ok, out, err) = hsmm(&["sample", m, "--steps", "50", "--seed", "4"]);
+    assert!(ok, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["states"].as_array().unwrap().len(), 50);
+    let (ok, det, _) = hsmm(&[
+        "sample",
+        m,
+        "--steps",
+        "50",
+        "--deterministic",
+        "--start-state",
+        "0",
+    ]);
+    assert!(ok);
+    assert_eq!(serde_json::from_str::<Value>(&det).unwrap()["states"][0], 0);
+    let (ok, gains, err) = hsmm(&["gains", m, "--r", "0.001"]);
+    assert!(ok, "{err}");
+    let g: Value = serde_json::from_str(&gains).unwrap();
+    assert_eq!(g["states"][0]["stiffness"].as_array().unwrap().len(), 2);
+    let (ok, traj, err) = hsmm(&[
+        "reproduce",
+        m,
+        "--steps",
+        "400",
+        "--start",
+        "0.01",
+        "-0.01",
+        "--r",
+        "0.001",
+    ]);
+    assert!(ok, "{err}");
+    let t: Value = serde_json::from_str(&traj).unwrap();
+    let end = &t["positions"][400];
+    assert!((end[0].as_f64().unwrap() - 1.0).abs() < 0.02, "{end}");
+    // From observations, a file of samples.
+    let obs = scratch("obs.json");
+    std::fs::write(&obs, "[[0.5, 0.6], [0.51, 0.61]]").unwrap();
+    let (ok, _, err) = hsmm(&[
+        "sample",
+        m,
+        "--steps",
+        "20",
+        "--from-observations",
+        obs.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_one_line() {
+    let demos = demos_file();
+    let d = demos.to_str().unwrap();
+    let nan = scratch("nan.json");
+    std::fs::write(
+        &nan,
+        r#"{"dt": 0.01, "dimension_names": ["x"], "demonstrations": [[[1.0], [NaN]]]}"#,
+    )
+    .unwrap();
+    let wrong = scratch("wrong.json");
+    std::fs::write(
+        &wrong,
+        r#"{"dt": 0.01, "dimension_names": ["x", "y"], "demonstrations": [[[1.0, 2.0], [3.0]]]}"#,
+    )
+    .unwrap();
+    let corrupt = scratch("corrupt.json");
+    std::fs::write(
+        &corrupt,
+        r#"{"format": "hsmm-model/1", "dimension_names": ["x"#,
+    )
+    .unwrap();
+    let model = scratch("m.json");
+    assert!(
+        hsmm(&[
+            "learn",
+            "--demos",
+            d,
+            "--lambda",
+            "0.12",
+            "--gamma",
+            "1e-4",
+            "--out",
+            model.to_str().unwrap()
+        ])
+        .0
+    );
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["info", "/nonexistent/model.json"], "cannot read"),
+        (vec!["info", corrupt.to_str().unwrap()], "corrupt.json"),
+        (
+            vec!["learn", "--demos", d, "--lambda", "0", "--gamma", "1e-4"],
+            "lambda",
+        ),
+        (
+            vec![
+                "learn",
+                "--demos",
+                nan.to_str().unwrap(),
+                "--lambda",
+                "1",
+                "--gamma",
+                "1",
+            ],
+            "nan.json",
+        ),
+        (
+            vec![
+                "learn",
+                "--demos",
+                wrong.to_str().unwrap(),
+                "--lambda",
+                "1",
+                "--gamma",
+                "1",
+            ],
+            "sample 1",
+        ),
+        (
+            vec![
+                "sample",
+                model.to_str().unwrap(),
+                "--steps",
+                "5",
+                "--start-state",
+                "99",
+            ],
+            "state 99",
+        ),
+        (
+            vec![
+                "sample",
+                model.to_str().unwrap(),
+                "--steps",
+                "5",
+                "--goal-state",
+                "0",
+            ],
+            "not an end state",
+        ),
+        (vec!["gains", model.to_str().unwrap(), "--r", "-1"], "r"),
+        (
+            vec![
+                "reproduce",
+                model.to_str().unwrap(),
+                "--steps",
+                "5",
+                "--start",
+                "1",
+                "--r",
+                "1",
+            ],
+            "--start",
+        ),
+    ];
+    for (args, needle) in cases {
+        let (ok, _, err) = hsmm(&args);
+        assert!(!ok, "{args:?} should fail");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: {err:?} should mention {needle:?}"
+        );
+    }
+}
