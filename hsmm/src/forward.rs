@@ -253,11 +253,19 @@ impl Emissions {
 }
 
 /// The forward table `β_t(i, r)`, advanced one step at a time.
+///
+/// Each state's row is a ring buffer, so that moving every stay one step closer
+/// to its end is an offset change rather than a copy; the active mass of each
+/// state is kept alongside. A step without observation then costs `O(K²)` for the
+/// entries plus `O(d_max)` for each state that is entered.
 #[derive(Debug, Clone)]
 pub struct ForwardFilter<'c> {
     chain: &'c Chain,
-    /// `β_t(i, r)` at `[i·d_max + r − 1]`; with `done`, normalised to sum 1.
-    table: Vec<f64>,
+    /// `β_t(i, r)` at `[i·d_max + (offset + r − 1) mod d_max]`.
+    ring: Vec<f64>,
+    offset: usize,
+    /// `Σ_r β_t(i, r)`.
+    active: Vec<f64>,
     /// `ω_t(i)`: the task has ended in `i`.
     done: Vec<f64>,
     /// `E(i)`, scratch.
@@ -284,18 +292,22 @@ impl<'c> ForwardFilter<'c> {
 
     /// Starts with a given joint distribution over `(state, remaining)`, laid out
     /// like [`ForwardFilter::table`], and the probabilities that the task has
-    /// already ended in each state.
+    /// already ended in each state. Both are normalised together.
     pub fn from_table(chain: &'c Chain, mut table: Vec<f64>, mut done: Vec<f64>) -> Self {
-        assert_eq!(table.len(), chain.k * chain.durations.d_max());
+        let d_max = chain.durations.d_max();
+        assert_eq!(table.len(), chain.k * d_max);
         assert_eq!(done.len(), chain.k);
         let total: f64 = table.iter().chain(&done).sum();
         if total > 0.0 {
             table.iter_mut().for_each(|x| *x /= total);
             done.iter_mut().for_each(|x| *x /= total);
         }
+        let active = table.chunks(d_max).map(|row| row.iter().sum()).collect();
         Self {
             chain,
-            table,
+            ring: table,
+            offset: 0,
+            active,
             done,
             entry: vec![0.0; chain.k],
             log_scale: 0.0,
@@ -325,9 +337,20 @@ impl<'c> ForwardFilter<'c> {
         self.chain
     }
 
-    /// `β_t(i, r)` normalised, `[i·d_max + r − 1]`.
-    pub fn table(&self) -> &[f64] {
-        &self.table
+    fn d_max(&self) -> usize {
+        self.chain.durations.d_max()
+    }
+
+    /// `β_t(i, r)`, normalised with [`ForwardFilter::done`], laid out
+    /// `[i·d_max + r − 1]` (a copy).
+    pub fn table(&self) -> Vec<f64> {
+        let d_max = self.d_max();
+        let mut out = Vec::with_capacity(self.ring.len());
+        for row in self.ring.chunks(d_max) {
+            out.extend_from_slice(&row[self.offset..]);
+            out.extend_from_slice(&row[..self.offset]);
+        }
+        out
     }
 
     /// `ω_t(i)` normalised like the table: the task has ended in `i`.
@@ -342,59 +365,68 @@ impl<'c> ForwardFilter<'c> {
 
     /// `h_t(i) = Σ_r β_t(i, r) + ω_t(i)`, normalised: `P(q_t = i | ξ_1..t)`.
     pub fn occupation(&self) -> Vec<f64> {
-        let d_max = self.chain.durations.d_max();
-        self.table
-            .chunks(d_max)
-            .zip(&self.done)
-            .map(|(row, w)| row.iter().sum::<f64>() + w)
-            .collect()
+        (0..self.chain.k).map(|i| self.occupancy(i)).collect()
+    }
+
+    fn occupancy(&self, i: usize) -> f64 {
+        // The running sum can drift below zero by rounding.
+        (self.active[i] + self.done[i]).max(0.0)
     }
 
     /// `β_t(i, 1)`, normalised like the table: eq. (1)'s `α_{i,t}` up to the scale.
     pub fn ending(&self) -> Vec<f64> {
-        let d_max = self.chain.durations.d_max();
-        self.table.chunks(d_max).map(|row| row[0]).collect()
+        let d_max = self.d_max();
+        (0..self.chain.k)
+            .map(|i| self.ring[i * d_max + self.offset])
+            .collect()
     }
 
     /// The most probable state now (lowest index on ties).
     pub fn most_likely_state(&self) -> usize {
-        argmax(&self.occupation())
+        let mut best = 0;
+        for i in 1..self.chain.k {
+            if self.occupancy(i) > self.occupancy(best) {
+                best = i;
+            }
+        }
+        best
     }
 
     /// Weighs the current step by the observation log-likelihoods
     /// `log N(ξ_t | μ_i, Σ_i)` and renormalises. Fails, changing nothing, when the
     /// observation has zero probability under every state the table allows.
     pub fn observe(&mut self, log_likelihoods: &[f64]) -> Result<(), GenerateError> {
-        let d_max = self.chain.durations.d_max();
+        let d_max = self.d_max();
         let top = log_likelihoods
             .iter()
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
         let weights: Vec<f64> = log_likelihoods.iter().map(|l| (l - top).exp()).collect();
-        let total: f64 = self
-            .table
-            .chunks(d_max)
-            .zip(&self.done)
-            .zip(&weights)
-            .map(|((row, o), w)| w * (row.iter().sum::<f64>() + o))
+        // Exact row sums, not the running ones: a tiny mass carried by rounding
+        // error would be blown up by a strong observation.
+        for (a, row) in self.active.iter_mut().zip(self.ring.chunks(d_max)) {
+            *a = row.iter().sum();
+        }
+        let total: f64 = (0..self.chain.k)
+            .map(|i| weights[i] * self.occupancy(i))
             .sum();
         if !(total > 0.0 && total.is_finite()) {
             return Err(GenerateError::ImpossibleObservation { index: 0 });
         }
-        for ((row, o), w) in self
-            .table
-            .chunks_mut(d_max)
-            .zip(&mut self.done)
-            .zip(&weights)
-        {
-            row.iter_mut().for_each(|x| *x *= w / total);
-            *o *= w / total;
+        for (i, row) in self.ring.chunks_mut(d_max).enumerate() {
+            let w = weights[i] / total;
+            row.iter_mut().for_each(|x| *x *= w);
+            self.done[i] *= w;
+            self.active[i] *= w;
         }
         self.log_scale += top + total.ln();
         Ok(())
     }
 
     /// Moves from `t` to `t + 1` without an observation (`N_{t+1,i} = 1`).
+    ///
+    /// Mass is conserved (every ending stay either ends the task or enters a
+    /// successor with a full duration pmf), so no normalisation is needed here.
     pub fn advance(&mut self) {
         let chain = self.chain;
         let (k, d_max) = (chain.k, chain.durations.d_max());
@@ -402,33 +434,41 @@ impl<'c> ForwardFilter<'c> {
         // successors, E(i) = Σ_j (1 − τ_j) β_t(j, 1) a_ji.
         self.entry.iter_mut().for_each(|e| *e = 0.0);
         for j in 0..k {
-            let ending = self.table[j * d_max];
-            if ending > 0.0 {
-                let tau = chain.end[j];
-                self.done[j] += tau * ending;
-                if tau < 1.0 {
-                    for (e, a) in self.entry.iter_mut().zip(chain.row(j)) {
-                        *e += (1.0 - tau) * ending * a;
-                    }
+            let cell = j * d_max + self.offset;
+            let ending = self.ring[cell];
+            if ending == 0.0 {
+                continue;
+            }
+            self.ring[cell] = 0.0;
+            self.active[j] -= ending;
+            let tau = chain.end[j];
+            self.done[j] += tau * ending;
+            if tau < 1.0 {
+                let moving = (1.0 - tau) * ending;
+                for (e, a) in self.entry.iter_mut().zip(chain.row(j)) {
+                    *e += moving * a;
                 }
             }
         }
-        let mut total: f64 = self.done.iter().sum();
+        // The emptied slot of r = 1 becomes the slot of r = d_max.
+        self.offset = (self.offset + 1) % d_max;
         for i in 0..k {
-            let row = &mut self.table[i * d_max..(i + 1) * d_max];
             let e = self.entry[i];
-            let p = chain.durations.pmf(i);
-            for r in 0..d_max - 1 {
-                row[r] = row[r + 1] + e * p[r];
+            if e == 0.0 {
+                continue;
             }
-            row[d_max - 1] = e * p[d_max - 1];
-            total += row.iter().sum::<f64>();
-        }
-        // Mass is conserved up to rounding; renormalise all the same.
-        if total > 0.0 {
-            self.table.iter_mut().for_each(|x| *x /= total);
-            self.done.iter_mut().for_each(|x| *x /= total);
-            self.log_scale += total.ln();
+            let p = chain.durations.pmf(i);
+            let row = &mut self.ring[i * d_max..(i + 1) * d_max];
+            // Logical r − 1 = 0.. maps to slots offset.., then wraps to 0..offset.
+            let (tail, head) = row.split_at_mut(self.offset);
+            let split = d_max - self.offset;
+            for (x, q) in head.iter_mut().zip(&p[..split]) {
+                *x += e * q;
+            }
+            for (x, q) in tail.iter_mut().zip(&p[split..]) {
+                *x += e * q;
+            }
+            self.active[i] += e;
         }
     }
 }

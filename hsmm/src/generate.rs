@@ -107,7 +107,7 @@ impl Generator {
         }
         let state_probabilities = filter.occupation();
         Ok(Situation {
-            table: filter.table().to_vec(),
+            table: filter.table(),
             done: filter.done().to_vec(),
             d_max: self.chain.durations().d_max(),
             most_likely_state: argmax(&state_probabilities),
