@@ -127,7 +127,7 @@ fn generate(c: &mut Criterion) {
         b.iter(|| black_box(g.stochastic(&Start::Initial, 1000, None, &mut rng).unwrap()))
     });
     let window: Vec<Vec<f64>> = (0..50)
-        .map(|t| model.means[(t / 25) * 1].iter().copied().collect())
+        .map(|t| model.means[t / 25].iter().copied().collect())
         .collect();
     c.bench_function("situation from 50 samples K=14 D=7", |b| {
         b.iter(|| black_box(g.situation(&window).unwrap()))

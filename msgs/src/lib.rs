@@ -1,1 +1,49 @@
-//! placeholder
+//! ROS 2 on the wire for the teleoperation nodes: message types, our `hsmm_msgs`
+//! interface package, QoS profiles, the DDS domain, and the conversion between the
+//! model message and `hsmm::Model`.
+//!
+//! # Layout
+//! - [`builtin_interfaces`], [`std_msgs`], [`sensor_msgs`], [`trajectory_msgs`],
+//!   [`baxter_core_msgs`], [`hsmm_msgs`]: one module per ROS 2 package; each type
+//!   is a serde struct whose fields follow the `.msg` file in order (CDR carries no
+//!   field names, so the order *is* the wire format) and implements
+//!   [`ros2_client::Message`] and [`RosMessage`] (its ROS type name).
+//! - [`convert`]: `HsmmModel` ↔ `hsmm::Model`; a message that does not describe a
+//!   valid model is an error, never a half-built model.
+//! - [`qos`]: the QoS profiles (ROS default, latched, sensor, command).
+//! - [`context`]: `ROS_DOMAIN_ID` and a `Context` for a domain id.
+//! - [`topics`]: default topic names.
+//! - [`wire`]: the CDR bytes ros2-client puts on the wire, for tests and sizes.
+//!
+//! # Sources
+//! Message definitions: ROS 2 `builtin_interfaces`, `std_msgs`, `sensor_msgs`,
+//! `trajectory_msgs` (Humble/Jazzy, unchanged between them); Baxter SDK
+//! `baxter_core_msgs` (as in `baxter_common_ros2`); `msgs/hsmm_msgs/msg/`. Wire
+//! format and QoS facts: `shared/notes/ros2-wire.md`.
+
+pub mod baxter_core_msgs;
+pub mod builtin_interfaces;
+pub mod context;
+pub mod convert;
+pub mod hsmm_msgs;
+mod message;
+pub mod qos;
+pub mod sensor_msgs;
+pub mod std_msgs;
+pub mod topics;
+pub mod trajectory_msgs;
+pub mod wire;
+
+pub use baxter_core_msgs::JointCommand;
+pub use builtin_interfaces::{Duration, Time};
+pub use context::{
+    context_for_domain, context_from_env, domain_id_from_env, parse_domain_id, ContextError,
+    DomainIdError,
+};
+pub use convert::{model_to_message, ConvertError};
+pub use hsmm_msgs::{HsmmModel, RemoteStatus};
+pub use message::RosMessage;
+pub use sensor_msgs::JointState;
+pub use std_msgs::{Bool, Header, Int32};
+pub use trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
+pub use wire::{from_cdr, to_cdr, WireError};

@@ -215,7 +215,7 @@ mod tests {
         let e = p.parse::<Settings>().unwrap_err().to_string();
         assert!(e.contains("lamda"), "{e}");
         let bad = file("n: [1, 2");
-        let e = Parameters::load("n", &[bad.clone()], &[]).unwrap_err();
+        let e = Parameters::load("n", std::slice::from_ref(&bad), &[]).unwrap_err();
         assert!(
             matches!(e, ParamError::File { ref path, .. } if *path == bad),
             "{e}"

@@ -37,11 +37,6 @@ float64[] transitions
 # terminal state; > 0 for every state a demonstration ended in). The goals.
 float64[] end_probabilities
 
-# Per state (length K): tau_i, the probability that a stay in state i ends the task
-# rather than moving on; 1 for a terminal state. The states with tau_i > 0 are the
-# possible goals (an extension of the paper's model, see hsmm::Model).
-float64[] end_probabilities
-
 # Per state (length K): completed runs, mean and variance of the duration in steps.
 uint64[] duration_counts
 float64[] duration_means

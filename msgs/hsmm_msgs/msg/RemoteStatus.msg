@@ -23,8 +23,9 @@ int32 current_state
 # Seconds since the last heartbeat was received (node's monotonic clock); -1 if never.
 float64 since_heartbeat
 
-# The terminal state the remote believes the operator was heading for (-1: unknown),
-# its probability, and whether it was set explicitly rather than inferred.
+# The goal the remote believes the operator was heading for: an end state of the model
+# (end_probabilities > 0 in HsmmModel; every terminal state is one), -1: unknown.
+# Its probability, and whether it was set explicitly (/remote/goal) rather than inferred.
 int32 goal_state
 float64 goal_probability
 bool goal_explicit
