@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The test command: sets up everything on a fresh machine (Debian tools, the Python
+# venv of the Cyclone DDS test world), builds the workspace, then runs every Rust
+# and Python test inside a private network namespace that holds only loopback, so
+# no DDS discovery traffic can leave this machine.
+#
+#   tests/run.sh            # everything
+#   tests/run.sh --quick    # Rust tests only (no Python world)
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+quick=false
+[ "${1:-}" = "--quick" ] && quick=true
+
+echo "== setup"
+tests/setup_world.sh
+# Build outside the namespace (crates may need downloading), test inside it.
+cargo test --workspace --no-run --quiet
+cargo build --workspace --bins --examples --quiet
+
+echo "== Rust tests (isolated network namespace)"
+tests/isolated.sh cargo test --workspace --offline --quiet
+
+if ! $quick; then
+    echo "== Python test world and wire tests (isolated network namespace)"
+    tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests
+fi
