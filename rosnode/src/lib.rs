@@ -6,35 +6,16 @@
 //! - [`params`]: ROS 2 parameter files (`node: ros__parameters: {...}`) merged with
 //!   `-p` overrides and command-line flags, deserialised into a typed settings struct
 //!   with errors that name the key.
-//! - [`domain_id_from_env`], [`shutdown_signal`], [`init_tracing`]: the rest of a
-//!   node's start-up.
+//! - [`shutdown_signal`], [`init_tracing`]: the rest of a node's start-up;
+//!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
+//!   in one place.
 
 pub mod args;
 pub mod params;
 
 pub use args::{split_args, ArgsError, RosArgs};
+pub use msgs::context::{domain_id_from_env, parse_domain_id, DomainIdError};
 pub use params::{ParamError, Parameters};
-
-/// The DDS domain from `ROS_DOMAIN_ID` (0 when unset or empty), as `rclcpp` reads it.
-/// `ros2-client`'s `Context::new()` ignores the variable, so nodes call this.
-pub fn domain_id_from_env() -> Result<u16, ParamError> {
-    match std::env::var("ROS_DOMAIN_ID") {
-        Err(_) => Ok(0),
-        Ok(v) if v.trim().is_empty() => Ok(0),
-        Ok(v) => parse_domain_id(&v),
-    }
-}
-
-/// Parses a domain id: an integer in `0..=232` (the range RTPS port mapping allows).
-pub fn parse_domain_id(text: &str) -> Result<u16, ParamError> {
-    match text.trim().parse::<u16>() {
-        Ok(id) if id <= 232 => Ok(id),
-        _ => Err(ParamError::Invalid {
-            name: "ROS_DOMAIN_ID".into(),
-            reason: format!("{text:?} is not a domain id (an integer from 0 to 232)"),
-        }),
-    }
-}
 
 /// Resolves when the process gets Ctrl-C (SIGINT) or SIGTERM.
 pub async fn shutdown_signal() {
@@ -74,19 +55,4 @@ pub fn init_tracing(level: Option<&str>) {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .try_init();
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn domain_ids() {
-        assert_eq!(parse_domain_id("7").unwrap(), 7);
-        assert_eq!(parse_domain_id(" 232 ").unwrap(), 232);
-        for bad in ["233", "-1", "x", "1.5"] {
-            let e = parse_domain_id(bad).unwrap_err().to_string();
-            assert!(e.contains("ROS_DOMAIN_ID"), "{e}");
-        }
-    }
 }

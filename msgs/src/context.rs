@@ -1,0 +1,120 @@
+//! The DDS domain: `ROS_DOMAIN_ID` and a ros2-client `Context` for it.
+//!
+//! `ros2_client::Context::new()` always joins domain 0 and reads no environment, so
+//! both nodes honour `ROS_DOMAIN_ID` through here.
+
+use ros2_client::{Context, ContextOptions};
+use thiserror::Error;
+
+/// Largest domain id DDS can map to UDP ports (RTPS 2.x port formula
+/// `7400 + 250·id + …` stays below 65 536). ROS 2 recommends 0–101 on Linux.
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// The environment variable ROS 2 reads the domain id from.
+pub const DOMAIN_ID_VAR: &str = "ROS_DOMAIN_ID";
+
+/// A `ROS_DOMAIN_ID` that is not a domain id.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum DomainIdError {
+    /// Not a decimal number.
+    #[error(
+        "ROS_DOMAIN_ID={value:?} is not a number: set it to an integer 0..=232 (or unset it for 0)"
+    )]
+    NotANumber { value: String },
+    /// A number above [`MAX_DOMAIN_ID`].
+    #[error("ROS_DOMAIN_ID={value} is out of range: DDS domain ids are 0..=232")]
+    OutOfRange { value: u64 },
+    /// Not valid Unicode.
+    #[error("ROS_DOMAIN_ID is not valid Unicode: set it to an integer 0..=232")]
+    NotUnicode,
+}
+
+/// Parses a domain id as ROS 2 does: surrounding whitespace is ignored, the empty
+/// string means 0 (as if unset).
+pub fn parse_domain_id(value: &str) -> Result<u16, DomainIdError> {
+    let trimmed = value.trim();
+    if trimmed.is_empty() {
+        return Ok(0);
+    }
+    if !trimmed.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(DomainIdError::NotANumber {
+            value: value.to_string(),
+        });
+    }
+    match trimmed.parse::<u64>() {
+        Ok(id) if id <= MAX_DOMAIN_ID as u64 => Ok(id as u16),
+        Ok(id) => Err(DomainIdError::OutOfRange { value: id }),
+        // All digits but too long for u64.
+        Err(_) => Err(DomainIdError::OutOfRange { value: u64::MAX }),
+    }
+}
+
+/// The domain id from `ROS_DOMAIN_ID`; 0 when it is unset or empty.
+pub fn domain_id_from_env() -> Result<u16, DomainIdError> {
+    match std::env::var(DOMAIN_ID_VAR) {
+        Ok(value) => parse_domain_id(&value),
+        Err(std::env::VarError::NotPresent) => Ok(0),
+        Err(std::env::VarError::NotUnicode(_)) => Err(DomainIdError::NotUnicode),
+    }
+}
+
+/// A ros2-client `Context` (one DDS participant) on `domain_id`.
+pub fn context_for_domain(domain_id: u16) -> ros2_client::CreateResult<Context> {
+    Context::with_options(ContextOptions::new().domain_id(domain_id))
+}
+
+/// Why [`context_from_env`] failed.
+#[derive(Debug, Error)]
+pub enum ContextError {
+    /// `ROS_DOMAIN_ID` is malformed.
+    #[error(transparent)]
+    DomainId(#[from] DomainIdError),
+    /// The DDS participant could not be created.
+    #[error("cannot create the DDS participant on domain {domain_id}: {source}")]
+    Create {
+        domain_id: u16,
+        source: ros2_client::CreateError,
+    },
+}
+
+/// A `Context` on the domain `ROS_DOMAIN_ID` names, and that domain id.
+pub fn context_from_env() -> Result<(Context, u16), ContextError> {
+    let domain_id = domain_id_from_env()?;
+    let context = context_for_domain(domain_id)
+        .map_err(|source| ContextError::Create { domain_id, source })?;
+    Ok((context, domain_id))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_like_ros() {
+        assert_eq!(parse_domain_id(""), Ok(0));
+        assert_eq!(parse_domain_id(" 7 "), Ok(7));
+        assert_eq!(parse_domain_id("232"), Ok(232));
+        assert_eq!(
+            parse_domain_id("233"),
+            Err(DomainIdError::OutOfRange { value: 233 })
+        );
+        assert_eq!(
+            parse_domain_id("99999999999999999999999"),
+            Err(DomainIdError::OutOfRange { value: u64::MAX })
+        );
+        for bad in ["-1", "seven", "7a", "0x10", "+3"] {
+            assert_eq!(
+                parse_domain_id(bad),
+                Err(DomainIdError::NotANumber {
+                    value: bad.to_string()
+                }),
+                "{bad}"
+            );
+        }
+        let msg = parse_domain_id("x").unwrap_err().to_string();
+        assert!(
+            msg.contains("ROS_DOMAIN_ID") && msg.contains("0..=232"),
+            "{msg}"
+        );
+    }
+}

@@ -1,0 +1,37 @@
+//! `std_msgs`: `Header`, `Bool`, `Int32` (ROS 2 definitions, `std_msgs/msg/*.msg`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::builtin_interfaces::Time;
+use crate::message::ros_message;
+
+/// `std_msgs/Header` of ROS 2:
+/// ```text
+/// builtin_interfaces/Time stamp
+/// string frame_id
+/// ```
+/// (ROS 1's `uint32 seq` is gone.) Used on its own as the teleoperation heartbeat.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Header {
+    /// Time of the data (or of sending, for a heartbeat).
+    pub stamp: Time,
+    /// Coordinate frame of the data; empty when it has none.
+    pub frame_id: String,
+}
+ros_message!(Header, "std_msgs", "Header");
+
+/// `std_msgs/Bool`: `bool data`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Bool {
+    /// The value.
+    pub data: bool,
+}
+ros_message!(Bool, "std_msgs", "Bool");
+
+/// `std_msgs/Int32`: `int32 data`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Int32 {
+    /// The value.
+    pub data: i32,
+}
+ros_message!(Int32, "std_msgs", "Int32");

@@ -1,0 +1,29 @@
+//! Default topic names (`shared/notes/architecture.md`); every one is a node
+//! parameter, these are only the defaults. The QoS of each is in [`crate::qos`].
+
+/// `sensor_msgs/JointState` of the whole robot, robot/sim → both nodes
+/// ([`crate::qos::sensor`]).
+pub const JOINT_STATES: &str = "/robot/joint_states";
+/// `baxter_core_msgs/JointCommand` for the right (remote) arm
+/// ([`crate::qos::command`]).
+pub const RIGHT_JOINT_COMMAND: &str = "/robot/limb/right/joint_command";
+/// `baxter_core_msgs/JointCommand` for the left arm ([`crate::qos::command`]).
+pub const LEFT_JOINT_COMMAND: &str = "/robot/limb/left/joint_command";
+/// `hsmm_msgs/HsmmModel`, operator → remote ([`crate::qos::latched`]).
+pub const MODEL: &str = "/hsmm/model";
+/// `std_msgs/Header` heartbeat, operator → remote ([`crate::qos::ros_default`]).
+pub const HEARTBEAT: &str = "/teleop/heartbeat";
+/// `sensor_msgs/JointState` of the operator arm, unmirrored, operator → remote
+/// ([`crate::qos::sensor`]).
+pub const TELEOP_COMMAND: &str = "/teleop/command";
+/// `std_msgs/Bool`, user → operator: recording on/off ([`crate::qos::ros_default`]).
+pub const RECORDING: &str = "/operator/recording";
+/// `trajectory_msgs/JointTrajectory`, a whole demonstration, user → operator
+/// ([`crate::qos::ros_default`], which also matches Humble's transient-local
+/// `ros2 topic pub`).
+pub const DEMONSTRATION: &str = "/operator/demonstration";
+/// `std_msgs/Int32`, user → remote: the end state to reach, −1 = infer
+/// ([`crate::qos::ros_default`]).
+pub const GOAL: &str = "/remote/goal";
+/// `hsmm_msgs/RemoteStatus`, remote → anyone ([`crate::qos::ros_default`]).
+pub const REMOTE_STATUS: &str = "/remote/status";
