@@ -41,7 +41,9 @@ pub async fn shutdown_signal() {
 }
 
 /// Logs to standard error through `tracing`: `RUST_LOG` if set, otherwise `level`
-/// (a ROS level name: debug, info, warn, error, fatal), otherwise info.
+/// (a ROS level name: debug, info, warn, error, fatal), otherwise info — with the
+/// DDS stack (RustDDS, ros2-client), which logs every discovery event at info,
+/// kept to warnings. Colours only on a terminal, so log files stay plain text.
 pub fn init_tracing(level: Option<&str>) {
     use tracing_subscriber::EnvFilter;
     let level = match level.map(str::to_ascii_lowercase).as_deref() {
@@ -50,9 +52,11 @@ pub fn init_tracing(level: Option<&str>) {
         Some("error") | Some("fatal") => "error",
         _ => "info",
     };
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new(format!("{level},rustdds=warn,ros2_client=warn")));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
 }

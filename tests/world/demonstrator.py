@@ -196,7 +196,13 @@ class Demonstrator:
                 if i:
                     time.sleep(1.0 / repeat_rate_hz)
                 w.write(msg)
-            w.wait_for_acks(duration(seconds=linger))
+            try:
+                w.wait_for_acks(duration(seconds=linger))
+            except AttributeError:
+                # cyclonedds-python 11.0.1 raises AttributeError instead of a timeout
+                # (Exception.DDS_RETCODE_TIMEOUT is missing) when a matched reader
+                # never acknowledges, e.g. one killed with -9. The message was sent.
+                pass
             time.sleep(min(linger, 0.1))
         finally:
             rt.close(w)

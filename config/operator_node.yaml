@@ -1,0 +1,54 @@
+# Parameters of operator_node, every one at its default (ROS 2 parameter-file format).
+#   operator_node --ros-args --params-file config/operator_node.yaml -p lambda:=0.08
+# Nested maps are dotted names: -p segmentation.enabled:=false, -p topics.model:=/m.
+# A test (operator_node/tests/config.rs) holds this file equal to the built-in defaults.
+operator_node:
+  ros__parameters:
+    # The operator arm's joints, looked up by name in every joint state; the model's
+    # dimensions, in this order.
+    joints: [left_s0, left_s1, left_e0, left_e1, left_w0, left_w1, left_w2]
+    # The model's sampling period (s); joint states are resampled onto it.
+    dt: 0.01
+    # DP-means distance threshold lambda (rad, Euclidean over the joints) and
+    # covariance regulariser gamma (rad^2), Algorithm 1 of the paper. With dt 0.01,
+    # lambda 0.1 gives 13 states for the six hot-stab demonstrations.
+    lambda: 0.1
+    gamma: 1.0e-4
+    # Where the model is saved (atomically, after every demonstration and on
+    # shutdown) and resumed from on start. "~/" is the home directory.
+    model_file: "~/.ros/operator_node/model.json"
+    # Start from scratch; an existing model file is kept aside as
+    # <file>.bad-<time> (unusable) or <file>.prev-<time> (usable).
+    fresh: false
+    # Seed of the model-id generator; negative: from the operating system.
+    seed: -1
+    topics:
+      joint_states: /robot/joint_states        # sensor_msgs/JointState, in
+      recording: /operator/recording           # std_msgs/Bool, in: the recording gate
+      demonstration: /operator/demonstration   # trajectory_msgs/JointTrajectory, in
+      model: /hsmm/model                       # hsmm_msgs/HsmmModel, out, latched
+      heartbeat: /teleop/heartbeat             # std_msgs/Header, out
+      teleop_command: /teleop/command          # sensor_msgs/JointState, out
+    # Heartbeats per second (0: none).
+    heartbeat_rate: 20.0
+    # Largest rate of /teleop/command (Hz); each joint state is forwarded at most
+    # once (0: none).
+    teleop_rate: 100.0
+    # Largest rate of model publications while a demonstration runs (Hz); the model
+    # is always published at the end of a demonstration (0: only then).
+    model_publish_rate: 2.0
+    # Demonstrations delimited by arm motion, until the recording gate is first used.
+    # Joint speed = Euclidean norm of the joint velocities (rad/s) on the dt grid.
+    segmentation:
+      enabled: true
+      start_speed: 0.1      # starts when above this for start_time (s)
+      stop_speed: 0.03      # ends when below this (< start_speed) for stop_time (s)
+      start_time: 0.1
+      stop_time: 0.5
+      min_duration: 1.0     # shorter demonstrations are discarded (s)
+      pre_roll: 0.3         # seconds before the detection that belong to it
+    # A JointTrajectory with the same stamp and content as one taken within this many
+    # seconds is a repeat (ros2 topic pub -t 3) and is ignored.
+    trajectory_repeat_window: 10.0
+    # Seconds between two warnings about the same kind of bad input.
+    warn_interval: 5.0

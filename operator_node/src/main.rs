@@ -1,0 +1,480 @@
+//! `operator_node`: the operator side of the teleoperation link on ROS 2.
+//!
+//! Start-up (parameters, the model file) then one loop: a `select!` over the three
+//! subscriptions, a timer at the session's `poll_timeout()` and the shutdown
+//! signal. Everything that decides anything is in the library's
+//! [`OperatorSession`]; this file turns messages into its calls and its outputs
+//! into messages and file writes.
+//!
+//! ```text
+//! operator_node [--fresh] [--model-file F] [--lambda L] … [--ros-args -p name:=value
+//!               -r from:=to --params-file FILE --log-level LEVEL]
+//! ```
+//! Every failure to start is one line on stderr, `operator_node: error: …`, exit 1.
+
+use std::path::{Path, PathBuf};
+use std::pin::pin;
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Context as _, Result};
+use clap::Parser;
+use futures::StreamExt;
+use msgs::qos;
+use msgs::{Bool, Header, HsmmModel, JointState, JointTrajectory, RosMessage, Time};
+use operator_node::persist::{self, Decision};
+use operator_node::{trajectory, Config, OperatorSession, Output, Settings, Start};
+use rand::SeedableRng;
+use ros2_client::qos::{QosProfile, WhenFull};
+use ros2_client::{Name, Node, NodeName, NodeOptions, Publisher, WriteError};
+use rosnode::{Parameters, RosArgs};
+use serde_yaml_ng::Value;
+use tracing::{debug, error, info, warn};
+
+/// Command-line flags; each overrides the parameter of the same name.
+#[derive(Parser, Debug)]
+#[command(
+    name = "operator_node",
+    version,
+    about = "Learns the HSMM online from the operator arm and publishes it when it changes"
+)]
+struct Cli {
+    /// Start from scratch: an existing model file is kept aside (parameter `fresh`).
+    #[arg(long)]
+    fresh: bool,
+    /// Model file (parameter `model_file`).
+    #[arg(long)]
+    model_file: Option<String>,
+    /// DP-means distance threshold λ (parameter `lambda`).
+    #[arg(long, allow_negative_numbers = true)]
+    lambda: Option<f64>,
+    /// Covariance regulariser γ (parameter `gamma`).
+    #[arg(long, allow_negative_numbers = true)]
+    gamma: Option<f64>,
+    /// Sampling period of the model, seconds (parameter `dt`).
+    #[arg(long, allow_negative_numbers = true)]
+    dt: Option<f64>,
+    /// Operator joints, comma-separated (parameter `joints`).
+    #[arg(long, value_delimiter = ',')]
+    joints: Option<Vec<String>>,
+    /// Turn automatic segmentation by motion off (parameter `segmentation.enabled`).
+    #[arg(long)]
+    no_auto_segmentation: bool,
+    /// Seed of the model-id generator (parameter `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// A ROS 2 parameter file, read before those given after `--ros-args`.
+    #[arg(long)]
+    params_file: Vec<PathBuf>,
+    /// Print the parameters in effect as YAML and exit.
+    #[arg(long)]
+    print_parameters: bool,
+}
+
+const NODE_NAME: &str = "operator_node";
+
+fn main() {
+    if let Err(e) = run() {
+        let text = format!("{e:#}").replace('\n', " ");
+        eprintln!("operator_node: error: {text}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<()> {
+    let (own, ros) = rosnode::split_args(std::env::args())?;
+    let cli = Cli::parse_from(own);
+    rosnode::init_tracing(ros.log_level.as_deref());
+    let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
+    let (config, settings) = parameters(&cli, &ros, &node_name)?;
+    if cli.print_parameters {
+        print!("{}", serde_yaml_ng::to_string(&printable(&config)?)?);
+        return Ok(());
+    }
+    let domain_id = rosnode::domain_id_from_env()?;
+    let home = std::env::var_os("HOME").map(PathBuf::from);
+    let path = settings.model_path(home.as_deref());
+    let start = start_from_file(&path, &settings)?;
+
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let context = msgs::context_for_domain(domain_id)
+        .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
+    let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
+    let mut node = context.new_node(
+        NodeName::new(&namespace, &node_name)?,
+        NodeOptions::new().enable_rosout(false),
+    )?;
+    let result = runtime.block_on(async {
+        let spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
+        let r = serve(&mut node, settings, start, &path, domain_id).await;
+        if let Ok(handle) = spinner {
+            handle.abort();
+        }
+        r
+    });
+    // The spinner goes with the runtime, before the node and the context, so that
+    // peers see the node leave.
+    drop(runtime);
+    drop(node);
+    drop(context);
+    result
+}
+
+/// Files, `-p` overrides, clap flags (strongest), remapping: one `Settings`.
+fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(Config, Settings)> {
+    let mut files = cli.params_file.clone();
+    files.extend(ros.params_files.iter().cloned());
+    let mut p = Parameters::load(node_name, &files, &ros.params)?;
+    let f = |x: f64| Value::Number(x.into());
+    if cli.fresh {
+        p.set("fresh", Value::Bool(true));
+    }
+    if let Some(m) = &cli.model_file {
+        p.set("model_file", Value::String(m.clone()));
+    }
+    for (name, value) in [("lambda", cli.lambda), ("gamma", cli.gamma), ("dt", cli.dt)] {
+        if let Some(v) = value {
+            p.set(name, f(v));
+        }
+    }
+    if let Some(j) = &cli.joints {
+        p.set(
+            "joints",
+            Value::Sequence(j.iter().cloned().map(Value::String).collect()),
+        );
+    }
+    if cli.no_auto_segmentation {
+        p.set("segmentation.enabled", Value::Bool(false));
+    }
+    if let Some(s) = cli.seed {
+        p.set("seed", Value::Number(s.into()));
+    }
+    let mut config: Config = p.parse()?;
+    for topic in config.topics_mut() {
+        *topic = ros.remap(topic);
+    }
+    let settings = config.validate()?;
+    Ok((config, settings))
+}
+
+/// The parameters as a ROS 2 parameter file holds them (dotted names nested).
+fn printable(c: &Config) -> Result<Value> {
+    use serde_yaml_ng::Mapping;
+    let Value::Mapping(flat) = serde_yaml_ng::to_value(c)? else {
+        return Err(anyhow!("parameters are not a mapping"));
+    };
+    let mut params = Mapping::new();
+    for (key, value) in flat {
+        let key = key.as_str().unwrap_or_default().to_string();
+        let mut map = &mut params;
+        let mut parts: Vec<&str> = key.split('.').collect();
+        let last = parts.pop().unwrap_or_default();
+        for part in parts {
+            let entry = map
+                .entry(Value::from(part))
+                .or_insert_with(|| Value::Mapping(Mapping::new()));
+            map = entry.as_mapping_mut().ok_or_else(|| anyhow!("{key}"))?;
+        }
+        map.insert(Value::from(last), value);
+    }
+    let mut node = Mapping::new();
+    node.insert(Value::from("ros__parameters"), Value::Mapping(params));
+    let mut top = Mapping::new();
+    top.insert(Value::from(NODE_NAME), Value::Mapping(node));
+    Ok(Value::Mapping(top))
+}
+
+/// Loads the model file and decides how learning starts (see `persist`).
+fn start_from_file(path: &Path, settings: &Settings) -> Result<Start> {
+    let loaded = persist::load(path, settings);
+    let decision =
+        persist::decide(loaded, settings.fresh).map_err(|e| anyhow!("{}", e.one_line()))?;
+    Ok(match decision {
+        Decision::Resume(model) => {
+            info!(
+                file = %path.display(),
+                model_id = %model.model_id,
+                revision = model.revision,
+                states = model.state_count(),
+                "resuming learning from the saved model"
+            );
+            Start::Resume(model)
+        }
+        Decision::Fresh | Decision::FreshSetAside(_) => {
+            if let Decision::FreshSetAside(kind) = decision {
+                let secs = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs());
+                let moved = persist::set_aside(path, kind, secs).with_context(|| {
+                    format!("cannot move the model file {} aside", path.display())
+                })?;
+                warn!(file = %path.display(), kept_as = %moved.display(), "starting fresh; the old model file was kept aside");
+            }
+            let model_id = match settings.seed {
+                Some(seed) => {
+                    operator_node::new_model_id(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+                }
+                None => operator_node::new_model_id(&mut rand::rng()),
+            };
+            info!(file = %path.display(), %model_id, "learning from scratch");
+            Start::Fresh { model_id }
+        }
+    })
+}
+
+/// Reliable writers that never block the loop: a full send window is an error
+/// (`WouldBlock`) at once, not a 100 ms wait.
+fn non_blocking(profile: QosProfile) -> QosProfile {
+    profile.reliability_reliable(WhenFull::Fail)
+}
+
+fn publisher<M: RosMessage + serde::Serialize>(
+    node: &mut Node,
+    topic: &str,
+    profile: QosProfile,
+) -> Result<Publisher<M>> {
+    let t = node
+        .create_topic(
+            &Name::parse(topic).map_err(|e| anyhow!("topic {topic}: {e:?}"))?,
+            M::type_name(),
+            &profile,
+        )
+        .with_context(|| format!("topic {topic}"))?;
+    node.create_publisher::<M>(&t, Some(profile))
+        .with_context(|| format!("publisher of {topic}"))
+}
+
+fn subscription<M: RosMessage + serde::de::DeserializeOwned + 'static>(
+    node: &mut Node,
+    topic: &str,
+    profile: QosProfile,
+) -> Result<ros2_client::Subscription<M>> {
+    let t = node
+        .create_topic(
+            &Name::parse(topic).map_err(|e| anyhow!("topic {topic}: {e:?}"))?,
+            M::type_name(),
+            &profile,
+        )
+        .with_context(|| format!("topic {topic}"))?;
+    node.create_subscription::<M>(&t, Some(profile))
+        .with_context(|| format!("subscription to {topic}"))
+}
+
+/// How long a model message that could not be sent waits before the next try.
+const RETRY: Duration = Duration::from_millis(20);
+
+async fn serve(
+    node: &mut Node,
+    settings: Settings,
+    start: Start,
+    path: &Path,
+    domain_id: u16,
+) -> Result<()> {
+    let topics = settings.topics.clone();
+    let joints = settings.joints.clone();
+    let model_pub: Publisher<HsmmModel> =
+        publisher(node, &topics.model, non_blocking(qos::latched()))?;
+    let heartbeat_pub: Publisher<Header> =
+        publisher(node, &topics.heartbeat, non_blocking(qos::ros_default()))?;
+    let teleop_pub: Publisher<JointState> =
+        publisher(node, &topics.teleop_command, non_blocking(qos::sensor()))?;
+    let states = subscription::<JointState>(node, &topics.joint_states, qos::sensor())?;
+    let recording = subscription::<Bool>(node, &topics.recording, qos::ros_default())?;
+    // Reliable + volatile matches both Humble's (transient-local) and Jazzy's
+    // (volatile) `ros2 topic pub`.
+    let demos = subscription::<JointTrajectory>(node, &topics.demonstration, qos::ros_default())?;
+
+    let origin = Instant::now();
+    let started_wall = Time::now().to_nanos();
+    let now = || origin.elapsed().as_nanos() as u64;
+    let mut session = OperatorSession::new(settings, start, now())?;
+    info!(
+        domain_id,
+        joint_states = %topics.joint_states,
+        model = %topics.model,
+        "operator_node running"
+    );
+
+    let mut states = pin!(states.async_stream());
+    let mut recording = pin!(recording.async_stream());
+    let mut demos = pin!(demos.async_stream());
+    let mut shutdown = pin!(rosnode::shutdown_signal());
+    let mut link = Link {
+        model_pub,
+        heartbeat_pub,
+        teleop_pub,
+        joints,
+        pending_model: None,
+        dropped: 0,
+        path: path.to_path_buf(),
+    };
+
+    loop {
+        let t = now();
+        while let Some(out) = session.poll_output(t) {
+            link.handle(&mut session, out);
+        }
+        let retry = link
+            .pending_model
+            .as_ref()
+            .map(|_| t + RETRY.as_nanos() as u64);
+        let deadline = [session.poll_timeout(), retry].into_iter().flatten().min();
+        let timer = async {
+            match deadline {
+                Some(d) => {
+                    tokio::time::sleep_until((origin + Duration::from_nanos(d)).into()).await
+                }
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            Some(r) = states.next() => match r {
+                Ok((msg, _)) => session.handle_joint_state(now(), &msg),
+                Err(e) => warn!("joint state not decoded: {e}"),
+            },
+            Some(r) = recording.next() => match r {
+                Ok((msg, _)) => session.handle_recording(now(), msg.data),
+                Err(e) => warn!("recording message not decoded: {e}"),
+            },
+            Some(r) = demos.next() => match r {
+                Ok((msg, info)) => {
+                    let written = info
+                        .source_timestamp()
+                        .map_or(msg.header.stamp.to_nanos(), |t| t.to_nanos());
+                    if trajectory::is_history(written, started_wall) {
+                        let age = (started_wall - written) as f64 * 1e-9;
+                        warn!(
+                            "ignored a trajectory stamped {age:.1} s before this node started: \
+                             a stored copy from a publisher that was already running \
+                             (or the clocks differ)"
+                        );
+                    } else {
+                        // The session logs what it did with it.
+                        let _ = session.handle_trajectory(now(), &msg);
+                    }
+                }
+                Err(e) => warn!("trajectory not decoded: {e}"),
+            },
+            _ = timer => link.retry_model(),
+            _ = &mut shutdown => break,
+        }
+    }
+
+    info!("shutting down");
+    session.handle_shutdown(now());
+    while let Some(out) = session.poll_output(now()) {
+        link.handle(&mut session, out);
+    }
+    // Give the last model a moment to reach the readers that are matched.
+    let give_up = Instant::now() + Duration::from_secs(1);
+    while link.pending_model.is_some() && Instant::now() < give_up {
+        tokio::time::sleep(RETRY).await;
+        link.retry_model();
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let s = session.stats();
+    info!(
+        demonstrations = s.demonstrations,
+        samples = s.learned_samples,
+        joint_states = s.joint_states,
+        dropped = ?s.dropped,
+        publications = s.publications,
+        saves = s.saves,
+        "stopped"
+    );
+    Ok(())
+}
+
+/// The outputs' side: publishers and the model file.
+struct Link {
+    model_pub: Publisher<HsmmModel>,
+    heartbeat_pub: Publisher<Header>,
+    teleop_pub: Publisher<JointState>,
+    joints: Vec<String>,
+    /// A model message that met a full send window; the newest replaces it.
+    pending_model: Option<HsmmModel>,
+    /// Heartbeats and teleop commands that met a full send window.
+    dropped: u64,
+    path: PathBuf,
+}
+
+impl Link {
+    fn handle(&mut self, session: &mut OperatorSession, out: Output) {
+        match out {
+            Output::SaveModel(model) => match persist::save_atomic(&self.path, &model.to_json()) {
+                Ok(()) => {
+                    debug!(file = %self.path.display(), revision = model.revision, "model saved")
+                }
+                Err(e) => {
+                    error!(file = %self.path.display(), "cannot save the model: {e}");
+                    session.handle_save_failed();
+                }
+            },
+            Output::PublishModel(model) => {
+                let msg = msgs::model_to_message(&model, Time::now());
+                debug!(
+                    revision = msg.revision,
+                    states = model.state_count(),
+                    "publishing the model"
+                );
+                self.pending_model = Some(msg);
+                self.retry_model();
+            }
+            Output::Heartbeat => {
+                let beat = Header {
+                    stamp: Time::now(),
+                    frame_id: String::new(),
+                };
+                let r = self.heartbeat_pub.publish(beat);
+                self.lossy(r);
+            }
+            Output::TeleopCommand(cmd) => {
+                let stamp = if cmd.stamp == Time::ZERO {
+                    Time::now()
+                } else {
+                    cmd.stamp
+                };
+                let msg = JointState {
+                    header: Header {
+                        stamp,
+                        frame_id: String::new(),
+                    },
+                    name: self.joints.clone(),
+                    position: cmd.positions,
+                    velocity: cmd.velocities,
+                    effort: Vec::new(),
+                };
+                let r = self.teleop_pub.publish(msg);
+                self.lossy(r);
+            }
+        }
+    }
+
+    fn retry_model(&mut self) {
+        let Some(msg) = self.pending_model.take() else {
+            return;
+        };
+        match self.model_pub.publish(msg) {
+            Ok(()) => {}
+            Err(WriteError::WouldBlock { data }) => self.pending_model = Some(data),
+            Err(e) => error!("cannot publish the model: {e}"),
+        }
+    }
+
+    fn lossy<M>(&mut self, result: std::result::Result<(), WriteError<M>>) {
+        match result {
+            Ok(()) => {}
+            Err(WriteError::WouldBlock { .. }) => {
+                self.dropped += 1;
+                if self.dropped.is_power_of_two() {
+                    warn!(
+                        dropped = self.dropped,
+                        "a reader is too slow: heartbeats or commands dropped"
+                    );
+                }
+            }
+            Err(e) => warn!("publish failed: {e}"),
+        }
+    }
+}

@@ -1,0 +1,646 @@
+//! [`OperatorSession`]: the operator node's whole behaviour, with no I/O and no
+//! clock (the quinn-proto shape of `shared/notes/style.md`).
+//!
+//! Inputs are `handle_*` calls, each with `now`, monotonic nanoseconds from any
+//! fixed origin. Outputs are pulled with [`OperatorSession::poll_output`] until it
+//! returns `None`; [`OperatorSession::poll_timeout`] says when to call it again if
+//! no input arrives first.
+//!
+//! What it decides:
+//! - **which samples are learned**: joint states are checked
+//!   ([`crate::select`]), put on the model's grid ([`crate::resample`]) on their
+//!   header stamps (receive time `now` when a stamp is zero), and go to the learner
+//!   while a demonstration runs. Demonstrations are delimited by the recording gate,
+//!   by arm motion ([`crate::segment`]; until the gate is first used) or come whole
+//!   as trajectories ([`crate::trajectory`]).
+//! - **when the model is published**: only when its revision changed since the last
+//!   publication; while a demonstration runs at most once per
+//!   `model_publish_interval`; always at its end; never while idle.
+//! - **when it is saved**: at the end of every demonstration that changed it, and
+//!   on shutdown.
+//! - **heartbeat and teleoperation timing**: a heartbeat every period (missed ones
+//!   are skipped, not bunched); each accepted joint state forwarded at most once and
+//!   at most at the teleoperation rate.
+
+use hsmm::{Model, OnlineLearner};
+use msgs::{JointState, JointTrajectory, Time};
+use tracing::{debug, info, warn};
+
+use crate::resample::Resampler;
+use crate::segment::{Segmenter, Sink};
+use crate::select::{DropReason, Dropped, JointPicker};
+use crate::settings::Settings;
+use crate::trajectory::{self, RepeatFilter, TrajectoryError};
+use crate::warn::RateLimit;
+
+/// How learning starts.
+#[derive(Debug, Clone)]
+pub enum Start {
+    /// From scratch, under a new model id.
+    Fresh { model_id: String },
+    /// From a saved model (checked compatible with the settings: see
+    /// [`crate::persist::check_compatible`]).
+    Resume(Box<Model>),
+}
+
+/// What the session asks the binary to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// Publish this model on the latched model topic.
+    PublishModel(Box<Model>),
+    /// Save this model to the model file (atomically).
+    SaveModel(Box<Model>),
+    /// Publish a heartbeat (stamped by the binary with its clock).
+    Heartbeat,
+    /// Publish the operator arm's joint state on the teleoperation topic.
+    TeleopCommand(TeleopCommand),
+}
+
+/// The operator arm's latest joint state, operator joints only, unmirrored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TeleopCommand {
+    /// The joint state's header stamp (zero if it had none).
+    pub stamp: Time,
+    /// In the order of the configured joints.
+    pub positions: Vec<f64>,
+    /// Empty when the joint state had none.
+    pub velocities: Vec<f64>,
+}
+
+/// Where a demonstration came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// The recording gate.
+    Gate,
+    /// Automatic segmentation by arm motion.
+    Motion,
+    /// A `JointTrajectory` message.
+    Trajectory,
+}
+
+impl Source {
+    fn name(self) -> &'static str {
+        match self {
+            Source::Gate => "gate",
+            Source::Motion => "motion",
+            Source::Trajectory => "trajectory",
+        }
+    }
+}
+
+/// A demonstration that was learned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Demonstration {
+    pub source: Source,
+    /// Grid samples learned.
+    pub samples: u64,
+    /// Grid time of the first sample, ns (sensor time of the joint states, or
+    /// `time_from_start` of a trajectory); the others follow every `dt`.
+    pub first_ns: i64,
+}
+
+/// Counters, for logs and tests.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Stats {
+    /// Joint states accepted.
+    pub joint_states: u64,
+    /// Joint states dropped, per [`DropReason::index`].
+    pub dropped: [u64; 5],
+    /// Grid samples made from joint states.
+    pub grid_samples: u64,
+    /// Samples given to the learner.
+    pub learned_samples: u64,
+    /// Demonstrations learned (of any source).
+    pub demonstrations: u64,
+    /// Motion candidates too short to keep.
+    pub discarded: u64,
+    /// Recording-gate messages.
+    pub recording_messages: u64,
+    /// Trajectories learned.
+    pub trajectories: u64,
+    /// Trajectories ignored as repeats.
+    pub trajectory_repeats: u64,
+    /// Trajectories rejected (malformed or busy).
+    pub trajectories_rejected: u64,
+    pub publications: u64,
+    pub saves: u64,
+    pub heartbeats: u64,
+    pub teleop_commands: u64,
+    /// The last demonstration learned.
+    pub last_demonstration: Option<Demonstration>,
+}
+
+impl Stats {
+    /// Joint states dropped for `reason`.
+    pub fn dropped(&self, reason: DropReason) -> u64 {
+        self.dropped[reason.index()]
+    }
+}
+
+/// What a trajectory message did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrajectoryOutcome {
+    /// Learned as one demonstration of this many grid samples.
+    Learned { samples: u64 },
+    /// The same message as one taken moments ago: ignored.
+    Repeat,
+}
+
+/// Whether the joint-state times are header stamps or receive times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Clock {
+    Stamp,
+    Receive,
+}
+
+/// A streaming demonstration under way.
+#[derive(Debug, Clone, Copy)]
+struct Running {
+    source: Source,
+    samples: u64,
+    first_ns: Option<i64>,
+}
+
+impl Running {
+    fn new(source: Source) -> Self {
+        Self {
+            source,
+            samples: 0,
+            first_ns: None,
+        }
+    }
+}
+
+/// The learner plus what the session records about demonstrations; the
+/// segmenter's [`Sink`].
+struct Learning {
+    learner: OnlineLearner,
+    running: Option<Running>,
+    ended: Vec<Demonstration>,
+    learned_samples: u64,
+    discarded: u64,
+}
+
+impl Learning {
+    fn begin(&mut self, source: Source) {
+        self.end();
+        self.learner.begin_demonstration();
+        self.running = Some(Running::new(source));
+    }
+
+    fn observe(&mut self, t: i64, q: &[f64]) {
+        let Some(run) = self.running.as_mut() else {
+            return;
+        };
+        match self.learner.observe(q) {
+            Ok(_) => {
+                run.first_ns.get_or_insert(t);
+                run.samples += 1;
+                self.learned_samples += 1;
+            }
+            // Unreachable: samples are checked finite and of the model's size.
+            Err(e) => warn!("sample not learned: {e}"),
+        }
+    }
+
+    /// Ends the running demonstration; one without samples changed nothing and
+    /// is not reported.
+    fn end(&mut self) {
+        if let Some(run) = self.running.take() {
+            self.learner.end_demonstration();
+            match run.first_ns {
+                Some(first_ns) => self.ended.push(Demonstration {
+                    source: run.source,
+                    samples: run.samples,
+                    first_ns,
+                }),
+                None => debug!(
+                    source = run.source.name(),
+                    "empty demonstration: nothing learned"
+                ),
+            }
+        }
+    }
+}
+
+impl Sink for Learning {
+    fn begin(&mut self) {
+        Learning::begin(self, Source::Motion);
+    }
+    fn sample(&mut self, t: i64, q: &[f64]) {
+        self.observe(t, q);
+    }
+    fn end(&mut self) {
+        Learning::end(self);
+    }
+    fn discard(&mut self, len: usize) {
+        self.discarded += 1;
+        debug!(
+            samples = len,
+            "motion too short to be a demonstration; discarded"
+        );
+    }
+}
+
+/// The operator node's logic. See the module docs.
+pub struct OperatorSession {
+    settings: Settings,
+    learning: Learning,
+    picker: JointPicker,
+    resampler: Resampler,
+    clock: Option<Clock>,
+    /// `Some` while automatic segmentation is in use.
+    segmenter: Option<Segmenter>,
+    gate_on: bool,
+    repeats: RepeatFilter,
+    // Publish and save policy.
+    published_revision: Option<u64>,
+    last_publish_at: Option<u64>,
+    publish_due: bool,
+    saved_revision: Option<u64>,
+    save_due: bool,
+    // Link timing.
+    next_heartbeat: Option<u64>,
+    next_teleop: u64,
+    teleop_fresh: bool,
+    latest_stamp: Time,
+    latest_positions: Vec<f64>,
+    latest_velocities: Vec<f64>,
+    shutting_down: bool,
+    stats: Stats,
+    warnings: [RateLimit; 5],
+    // Scratch for picking.
+    positions: Vec<f64>,
+    velocities: Vec<f64>,
+}
+
+impl OperatorSession {
+    /// A session started at `now`. With [`Start::Resume`] the model is published
+    /// once at the first [`poll_output`](Self::poll_output) (the remote may have
+    /// missed it); it is already saved.
+    pub fn new(settings: Settings, start: Start, now: u64) -> Result<Self, hsmm::LearnError> {
+        let (learner, resumed) = match start {
+            Start::Fresh { model_id } => {
+                let mut l =
+                    OnlineLearner::new(settings.learner, settings.joints.clone(), settings.dt)?;
+                l.set_model_id(model_id);
+                (l, None)
+            }
+            Start::Resume(model) => (OnlineLearner::from_model(&model)?, Some(model.revision)),
+        };
+        let d = settings.joints.len();
+        let segmenter = settings
+            .segmentation
+            .map(|cfg| Segmenter::new(cfg, settings.dt, d));
+        Ok(Self {
+            learning: Learning {
+                learner,
+                running: None,
+                ended: Vec::new(),
+                learned_samples: 0,
+                discarded: 0,
+            },
+            picker: JointPicker::new(settings.joints.clone()),
+            resampler: Resampler::new(settings.dt_ns, d),
+            clock: None,
+            segmenter,
+            gate_on: false,
+            repeats: RepeatFilter::new(settings.repeat_window_ns),
+            published_revision: None,
+            last_publish_at: None,
+            publish_due: resumed.is_some(),
+            saved_revision: resumed,
+            save_due: false,
+            next_heartbeat: settings.heartbeat_period_ns.map(|_| now),
+            next_teleop: now,
+            teleop_fresh: false,
+            latest_stamp: Time::ZERO,
+            latest_positions: Vec::with_capacity(d),
+            latest_velocities: Vec::with_capacity(d),
+            shutting_down: false,
+            stats: Stats::default(),
+            warnings: Default::default(),
+            positions: Vec::with_capacity(d),
+            velocities: Vec::with_capacity(d),
+            settings,
+        })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> Stats {
+        let mut s = self.stats.clone();
+        s.learned_samples = self.learning.learned_samples;
+        s.discarded = self.learning.discarded;
+        s
+    }
+
+    /// The model's revision now.
+    pub fn revision(&self) -> u64 {
+        self.learning.learner.revision()
+    }
+
+    /// The model now (`None` before the first sample).
+    pub fn model(&self) -> Option<Model> {
+        self.learning.learner.model()
+    }
+
+    /// Whether a demonstration is being learned right now.
+    pub fn in_demonstration(&self) -> bool {
+        self.learning.learner.in_demonstration()
+    }
+
+    /// Whether automatic segmentation is still in use.
+    pub fn auto_segmentation(&self) -> bool {
+        self.segmenter.is_some()
+    }
+
+    /// A `sensor_msgs/JointState` received at `now`.
+    pub fn handle_joint_state(&mut self, now: u64, msg: &JointState) {
+        if self.shutting_down {
+            return;
+        }
+        if let Err(d) = self
+            .picker
+            .pick(msg, &mut self.positions, &mut self.velocities)
+        {
+            self.drop_input(now, d);
+            return;
+        }
+        let (clock, t) = if msg.header.stamp == Time::ZERO {
+            (Clock::Receive, now as i64)
+        } else {
+            (Clock::Stamp, msg.header.stamp.to_nanos())
+        };
+        if self.clock.is_some_and(|c| c != clock) {
+            warn!(
+                "joint states switched between stamped and unstamped (zero stamp): \
+                 the resampling starts over"
+            );
+            self.restart_stream();
+        }
+        self.clock = Some(clock);
+        if !self.resampler.accepts(t) {
+            let last = self.resampler.last_time().unwrap_or(0);
+            self.drop_input(
+                now,
+                Dropped {
+                    reason: DropReason::StaleStamp,
+                    detail: format!("stamp {t} ns after {last} ns"),
+                },
+            );
+            return;
+        }
+        self.stats.joint_states += 1;
+        self.latest_stamp = msg.header.stamp;
+        self.latest_positions.clone_from(&self.positions);
+        self.latest_velocities.clone_from(&self.velocities);
+        self.teleop_fresh = self.settings.teleop_period_ns.is_some();
+
+        let (learning, segmenter, grid) = (
+            &mut self.learning,
+            &mut self.segmenter,
+            &mut self.stats.grid_samples,
+        );
+        let gate_on = self.gate_on;
+        self.resampler.push(t, &self.positions, |tg, q| {
+            *grid += 1;
+            if gate_on {
+                learning.observe(tg, q);
+            } else if let Some(seg) = segmenter.as_mut() {
+                seg.push(tg, q, learning);
+            }
+        });
+        self.after_learning();
+    }
+
+    /// A recording-gate message (`std_msgs/Bool`) received at `now`.
+    pub fn handle_recording(&mut self, _now: u64, on: bool) {
+        if self.shutting_down {
+            return;
+        }
+        self.stats.recording_messages += 1;
+        if let Some(mut seg) = self.segmenter.take() {
+            info!("recording gate in use: automatic segmentation by motion is off from now on");
+            seg.finish(&mut self.learning);
+        }
+        match (on, self.gate_on) {
+            (true, false) => {
+                self.gate_on = true;
+                self.resampler.reset();
+                self.learning.begin(Source::Gate);
+                info!("recording: demonstration started");
+            }
+            (false, true) => {
+                self.gate_on = false;
+                self.learning.end();
+                self.resampler.reset();
+            }
+            _ => debug!(on, "recording gate unchanged"),
+        }
+        self.after_learning();
+    }
+
+    /// A whole demonstration (`trajectory_msgs/JointTrajectory`) received at `now`.
+    pub fn handle_trajectory(
+        &mut self,
+        now: u64,
+        msg: &JointTrajectory,
+    ) -> Result<TrajectoryOutcome, TrajectoryError> {
+        let result = self.take_trajectory(now, msg);
+        match &result {
+            Ok(TrajectoryOutcome::Repeat) => {
+                self.stats.trajectory_repeats += 1;
+                info!("trajectory repeated (same stamp and content): ignored");
+            }
+            Ok(TrajectoryOutcome::Learned { .. }) => self.stats.trajectories += 1,
+            Err(e) => {
+                self.stats.trajectories_rejected += 1;
+                warn!("trajectory rejected: {e}");
+            }
+        }
+        self.after_learning();
+        result
+    }
+
+    fn take_trajectory(
+        &mut self,
+        now: u64,
+        msg: &JointTrajectory,
+    ) -> Result<TrajectoryOutcome, TrajectoryError> {
+        let checked = trajectory::check(msg, &self.settings.joints, self.settings.dt_ns)?;
+        if self.repeats.is_repeat(now, msg) {
+            return Ok(TrajectoryOutcome::Repeat);
+        }
+        if self.shutting_down || self.gate_on || self.learning.running.is_some() {
+            return Err(TrajectoryError::Busy);
+        }
+        self.learning.begin(Source::Trajectory);
+        let learning = &mut self.learning;
+        let samples = checked.resample(self.settings.dt_ns, |t, q| learning.observe(t, q));
+        self.learning.end();
+        self.repeats.remember(now, msg);
+        Ok(TrajectoryOutcome::Learned { samples })
+    }
+
+    /// Ctrl-C / SIGTERM at `now`: a running demonstration ends (what was learned
+    /// stays learned), then the model is saved and published if it changed. After
+    /// this, only those outputs come; inputs are ignored.
+    pub fn handle_shutdown(&mut self, _now: u64) {
+        if self.shutting_down {
+            return;
+        }
+        if let Some(seg) = self.segmenter.as_mut() {
+            seg.finish(&mut self.learning);
+        }
+        self.gate_on = false;
+        self.learning.end();
+        self.after_learning();
+        self.shutting_down = true;
+        self.save_due = true;
+        self.publish_due = true;
+    }
+
+    /// The binary could not save the model: the next end of a demonstration (or the
+    /// shutdown) tries again.
+    pub fn handle_save_failed(&mut self) {
+        self.saved_revision = None;
+    }
+
+    /// The next output, if one is due at `now`.
+    pub fn poll_output(&mut self, now: u64) -> Option<Output> {
+        let revision = self.revision();
+        let changed = self.unpublished();
+        if self.save_due {
+            self.save_due = false;
+            if self.saved_revision != Some(revision) {
+                if let Some(model) = self.model() {
+                    self.saved_revision = Some(revision);
+                    self.stats.saves += 1;
+                    return Some(Output::SaveModel(Box::new(model)));
+                }
+            }
+        }
+        if changed && (self.publish_due || self.publish_time().is_some_and(|t| now >= t)) {
+            if let Some(model) = self.model() {
+                self.publish_due = false;
+                self.published_revision = Some(revision);
+                self.last_publish_at = Some(now);
+                self.stats.publications += 1;
+                return Some(Output::PublishModel(Box::new(model)));
+            }
+        }
+        self.publish_due = false;
+        if self.shutting_down {
+            return None;
+        }
+        if let (Some(next), Some(period)) = (self.next_heartbeat, self.settings.heartbeat_period_ns)
+        {
+            if now >= next {
+                // The next beat one period on; if the caller was late by more
+                // than a period, skip the missed ones instead of bunching them.
+                let after = next.saturating_add(period);
+                self.next_heartbeat = Some(if after <= now { now + period } else { after });
+                self.stats.heartbeats += 1;
+                return Some(Output::Heartbeat);
+            }
+        }
+        if let Some(period) = self.settings.teleop_period_ns {
+            if self.teleop_fresh && now >= self.next_teleop {
+                self.teleop_fresh = false;
+                self.next_teleop = now.saturating_add(period);
+                self.stats.teleop_commands += 1;
+                return Some(Output::TeleopCommand(TeleopCommand {
+                    stamp: self.latest_stamp,
+                    positions: self.latest_positions.clone(),
+                    velocities: self.latest_velocities.clone(),
+                }));
+            }
+        }
+        None
+    }
+
+    /// When [`poll_output`](Self::poll_output) has something next if no input comes
+    /// first (a time in the past: now). `None`: nothing until the next input.
+    pub fn poll_timeout(&self) -> Option<u64> {
+        let changed = self.unpublished();
+        if self.save_due || (self.publish_due && changed) {
+            return Some(0);
+        }
+        if self.shutting_down {
+            return None;
+        }
+        let publish = if changed { self.publish_time() } else { None };
+        let teleop = self.teleop_fresh.then_some(self.next_teleop);
+        [self.next_heartbeat, publish, teleop]
+            .into_iter()
+            .flatten()
+            .min()
+    }
+
+    /// Whether the model changed since it was last published (a model never
+    /// published counts as changed once it has a sample).
+    fn unpublished(&self) -> bool {
+        let revision = self.revision();
+        match self.published_revision {
+            Some(p) => p != revision,
+            None => revision > 0,
+        }
+    }
+
+    /// When a publication during a demonstration is allowed, if one runs.
+    fn publish_time(&self) -> Option<u64> {
+        if !self.learning.learner.in_demonstration() {
+            return None;
+        }
+        let interval = self.settings.model_publish_interval_ns?;
+        Some(match self.last_publish_at {
+            Some(t) => t.saturating_add(interval),
+            None => 0,
+        })
+    }
+
+    /// Logs the demonstrations that ended and schedules saving and publishing.
+    fn after_learning(&mut self) {
+        for demo in std::mem::take(&mut self.learning.ended) {
+            self.stats.demonstrations += 1;
+            self.stats.last_demonstration = Some(demo);
+            self.save_due = true;
+            self.publish_due = true;
+            info!(
+                source = demo.source.name(),
+                samples = demo.samples,
+                first_ns = demo.first_ns,
+                dt_ns = self.settings.dt_ns,
+                revision = self.revision(),
+                states = self.learning.learner.state_count(),
+                "demonstration learned"
+            );
+        }
+    }
+
+    fn restart_stream(&mut self) {
+        if let Some(seg) = self.segmenter.as_mut() {
+            seg.finish(&mut self.learning);
+        }
+        self.resampler.reset();
+    }
+
+    fn drop_input(&mut self, now: u64, d: Dropped) {
+        let i = d.reason.index();
+        self.stats.dropped[i] += 1;
+        if let Some(held_back) = self.warnings[i].allow(now, self.settings.warn_interval_ns) {
+            warn!(
+                dropped = self.stats.dropped[i],
+                since_last_warning = held_back + 1,
+                "joint state dropped: {} ({})",
+                d.reason,
+                d.detail
+            );
+        }
+    }
+}

@@ -1,0 +1,476 @@
+//! Parameters, validated once into typed [`Settings`] ("parse, don't validate").
+//!
+//! [`Config`] is what users write: the ROS 2 parameters of the node, flat dotted
+//! names as `rosnode::Parameters` hands them over (a nested map `segmentation:
+//! {start_speed: …}` in a parameter file is the name `segmentation.start_speed`).
+//! Every key has a default; `config/operator_node.yaml` lists them all and a test
+//! holds the two equal. [`Config::validate`] turns it into [`Settings`] or an error
+//! naming the key.
+
+use std::path::PathBuf;
+
+use hsmm::LearnerParams;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// The node's parameters as written (defaults in [`Config::default`]).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Joints of the operator arm, looked up by name in every joint state; the
+    /// model's dimensions, in this order.
+    pub joints: Vec<String>,
+    /// The model's sampling period, seconds: joint states are resampled onto it.
+    pub dt: f64,
+    /// `λ`, the DP-means distance threshold (rad, Euclidean over the joints).
+    pub lambda: f64,
+    /// `γ`, the covariance regulariser (rad²).
+    pub gamma: f64,
+    /// Where the model is saved and resumed from (`~/` is the home directory).
+    pub model_file: String,
+    /// Start from scratch even if the model file exists or is bad (it is kept
+    /// aside, renamed with a `.bad-<time>` / `.prev-<time>` suffix).
+    pub fresh: bool,
+    /// Seed of the model-id generator; negative: from the operating system.
+    pub seed: i64,
+    #[serde(rename = "topics.joint_states")]
+    pub joint_states_topic: String,
+    #[serde(rename = "topics.recording")]
+    pub recording_topic: String,
+    #[serde(rename = "topics.demonstration")]
+    pub demonstration_topic: String,
+    #[serde(rename = "topics.model")]
+    pub model_topic: String,
+    #[serde(rename = "topics.heartbeat")]
+    pub heartbeat_topic: String,
+    #[serde(rename = "topics.teleop_command")]
+    pub teleop_topic: String,
+    /// Heartbeats per second; 0: none.
+    pub heartbeat_rate: f64,
+    /// Largest rate of `/teleop/command`, Hz; each joint state is forwarded at
+    /// most once; 0: none.
+    pub teleop_rate: f64,
+    /// Largest rate of model publications while a demonstration runs, Hz; 0: only
+    /// at its end.
+    pub model_publish_rate: f64,
+    /// Automatic segmentation by arm motion (until the recording gate is used).
+    #[serde(rename = "segmentation.enabled")]
+    pub segmentation_enabled: bool,
+    /// A demonstration starts when the joint speed (rad/s, Euclidean norm of the
+    /// joint velocities) stays above this for `start_time`.
+    #[serde(rename = "segmentation.start_speed")]
+    pub start_speed: f64,
+    /// … and ends when it stays below this (< `start_speed`) for `stop_time`.
+    #[serde(rename = "segmentation.stop_speed")]
+    pub stop_speed: f64,
+    #[serde(rename = "segmentation.start_time")]
+    pub start_time: f64,
+    #[serde(rename = "segmentation.stop_time")]
+    pub stop_time: f64,
+    /// Shorter demonstrations (rest at the end included) are discarded, seconds.
+    #[serde(rename = "segmentation.min_duration")]
+    pub min_duration: f64,
+    /// Seconds of samples before the motion was detected that belong to it.
+    #[serde(rename = "segmentation.pre_roll")]
+    pub pre_roll: f64,
+    /// A `JointTrajectory` equal to one taken within this many seconds (same
+    /// stamp, same content) is a repeat (`ros2 topic pub -t 3`) and is ignored.
+    pub trajectory_repeat_window: f64,
+    /// Seconds between two warnings about the same kind of bad input.
+    pub warn_interval: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            joints: baxter::Arm::Left.joint_name_strings(),
+            dt: 0.01,
+            lambda: 0.1,
+            gamma: 1e-4,
+            model_file: "~/.ros/operator_node/model.json".into(),
+            fresh: false,
+            seed: -1,
+            joint_states_topic: msgs::topics::JOINT_STATES.into(),
+            recording_topic: msgs::topics::RECORDING.into(),
+            demonstration_topic: msgs::topics::DEMONSTRATION.into(),
+            model_topic: msgs::topics::MODEL.into(),
+            heartbeat_topic: msgs::topics::HEARTBEAT.into(),
+            teleop_topic: msgs::topics::TELEOP_COMMAND.into(),
+            heartbeat_rate: 20.0,
+            teleop_rate: 100.0,
+            model_publish_rate: 2.0,
+            segmentation_enabled: true,
+            start_speed: 0.1,
+            stop_speed: 0.03,
+            start_time: 0.1,
+            stop_time: 0.5,
+            min_duration: 1.0,
+            pre_roll: 0.3,
+            trajectory_repeat_window: 10.0,
+            warn_interval: 5.0,
+        }
+    }
+}
+
+/// A parameter with a value the node cannot use.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("parameter {key}: {reason}")]
+pub struct SettingsError {
+    /// The parameter's name, e.g. `segmentation.stop_speed`.
+    pub key: &'static str,
+    /// What is wrong and what would do.
+    pub reason: String,
+}
+
+fn bad(key: &'static str, reason: impl Into<String>) -> SettingsError {
+    SettingsError {
+        key,
+        reason: reason.into(),
+    }
+}
+
+/// The topics, checked to be valid ROS 2 names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Topics {
+    pub joint_states: String,
+    pub recording: String,
+    pub demonstration: String,
+    pub model: String,
+    pub heartbeat: String,
+    pub teleop_command: String,
+}
+
+/// Automatic segmentation, in grid steps of `dt`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segmentation {
+    /// rad/s.
+    pub start_speed: f64,
+    /// rad/s, below `start_speed` (the hysteresis).
+    pub stop_speed: f64,
+    /// Consecutive steps above `start_speed` that start a demonstration (≥ 1).
+    pub start_steps: usize,
+    /// Consecutive steps below `stop_speed` that end it (≥ 1).
+    pub stop_steps: usize,
+    /// Shortest demonstration kept, steps.
+    pub min_steps: usize,
+    /// Steps before the detection that belong to the demonstration.
+    pub pre_roll_steps: usize,
+}
+
+/// Everything the node needs, checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    pub joints: Vec<String>,
+    /// `dt` in seconds, as the model carries it.
+    pub dt: f64,
+    /// `dt` in nanoseconds, the resampling grid's step.
+    pub dt_ns: i64,
+    pub learner: LearnerParams,
+    /// As configured (`~/` not yet expanded: see [`Settings::model_path`]).
+    pub model_file: String,
+    pub fresh: bool,
+    pub seed: Option<u64>,
+    pub topics: Topics,
+    pub heartbeat_period_ns: Option<u64>,
+    pub teleop_period_ns: Option<u64>,
+    /// `None`: publish only at the end of a demonstration.
+    pub model_publish_interval_ns: Option<u64>,
+    /// `None`: automatic segmentation off.
+    pub segmentation: Option<Segmentation>,
+    pub repeat_window_ns: u64,
+    pub warn_interval_ns: u64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Config::default()
+            .validate()
+            .expect("the default parameters are valid")
+    }
+}
+
+impl Settings {
+    /// The model file with a leading `~/` replaced by `home`.
+    pub fn model_path(&self, home: Option<&std::path::Path>) -> PathBuf {
+        match (self.model_file.strip_prefix("~/"), home) {
+            (Some(rest), Some(home)) => home.join(rest),
+            _ => PathBuf::from(&self.model_file),
+        }
+    }
+}
+
+/// Seconds → nanoseconds for a checked, non-negative, finite value.
+fn nanos(seconds: f64) -> u64 {
+    (seconds * 1e9).round() as u64
+}
+
+fn non_negative(key: &'static str, value: f64, unit: &str) -> Result<f64, SettingsError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(bad(
+            key,
+            format!("{value} is not a finite number ≥ 0 ({unit})"),
+        ))
+    }
+}
+
+/// `Some(period)` for a positive rate, `None` for 0.
+fn period(key: &'static str, rate: f64) -> Result<Option<u64>, SettingsError> {
+    let rate = non_negative(key, rate, "Hz; 0 turns it off")?;
+    if rate == 0.0 {
+        return Ok(None);
+    }
+    if rate > 10_000.0 {
+        return Err(bad(key, format!("{rate} Hz is more than 10 kHz")));
+    }
+    Ok(Some(nanos(1.0 / rate)))
+}
+
+/// Whole steps of `dt` covering `seconds`, at least `min`.
+fn steps(seconds: f64, dt: f64, min: usize) -> usize {
+    // A tolerance so that 0.1 s at dt 0.01 is 10 steps, not 11.
+    ((seconds / dt - 1e-9).ceil().max(0.0) as usize).max(min)
+}
+
+/// Checks a ROS 2 topic name (absolute or relative; `~` and substitutions are not
+/// supported).
+pub fn check_topic(key: &'static str, name: &str) -> Result<(), SettingsError> {
+    let problem = if name.is_empty() || name == "/" {
+        Some("is empty")
+    } else if name.ends_with('/') {
+        Some("ends with '/'")
+    } else if name.contains("//") {
+        Some("contains '//'")
+    } else if !name
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+    {
+        Some("may only contain letters, digits, '_' and '/'")
+    } else if name
+        .trim_start_matches('/')
+        .split('/')
+        .any(|part| part.starts_with(|c: char| c.is_ascii_digit()))
+    {
+        Some("has a part that starts with a digit")
+    } else {
+        None
+    };
+    match problem {
+        Some(p) => Err(bad(key, format!("topic name {name:?} {p}"))),
+        None => Ok(()),
+    }
+}
+
+impl Config {
+    /// Checks every value; the first bad one is the error.
+    pub fn validate(&self) -> Result<Settings, SettingsError> {
+        if self.joints.is_empty() {
+            return Err(bad("joints", "the list of operator joints is empty"));
+        }
+        for (i, j) in self.joints.iter().enumerate() {
+            if j.is_empty() {
+                return Err(bad("joints", format!("joint name {i} is empty")));
+            }
+            if self.joints[..i].contains(j) {
+                return Err(bad("joints", format!("joint {j:?} is listed twice")));
+            }
+        }
+        if !(self.dt.is_finite() && (1e-6..=10.0).contains(&self.dt)) {
+            return Err(bad(
+                "dt",
+                format!("{} is not a period between 1e-6 and 10 seconds", self.dt),
+            ));
+        }
+        let dt_ns = nanos(self.dt) as i64;
+        let learner = LearnerParams::new(self.lambda, self.gamma).map_err(|_| {
+            if !(self.lambda.is_finite() && self.lambda > 0.0) {
+                bad(
+                    "lambda",
+                    format!("{} is not a finite number > 0", self.lambda),
+                )
+            } else {
+                bad(
+                    "gamma",
+                    format!("{} is not a finite number > 0", self.gamma),
+                )
+            }
+        })?;
+        if self.model_file.trim().is_empty() {
+            return Err(bad(
+                "model_file",
+                "is empty: give the path of the model file",
+            ));
+        }
+        let topics = Topics {
+            joint_states: self.joint_states_topic.clone(),
+            recording: self.recording_topic.clone(),
+            demonstration: self.demonstration_topic.clone(),
+            model: self.model_topic.clone(),
+            heartbeat: self.heartbeat_topic.clone(),
+            teleop_command: self.teleop_topic.clone(),
+        };
+        for (key, name) in [
+            ("topics.joint_states", &topics.joint_states),
+            ("topics.recording", &topics.recording),
+            ("topics.demonstration", &topics.demonstration),
+            ("topics.model", &topics.model),
+            ("topics.heartbeat", &topics.heartbeat),
+            ("topics.teleop_command", &topics.teleop_command),
+        ] {
+            check_topic(key, name)?;
+        }
+        let heartbeat_period_ns = period("heartbeat_rate", self.heartbeat_rate)?;
+        let teleop_period_ns = period("teleop_rate", self.teleop_rate)?;
+        let model_publish_interval_ns = period("model_publish_rate", self.model_publish_rate)?;
+
+        let start_speed = non_negative("segmentation.start_speed", self.start_speed, "rad/s")?;
+        let stop_speed = non_negative("segmentation.stop_speed", self.stop_speed, "rad/s")?;
+        if stop_speed >= start_speed {
+            return Err(bad(
+                "segmentation.stop_speed",
+                format!(
+                    "{stop_speed} rad/s must be below segmentation.start_speed ({start_speed} rad/s): \
+                     the gap between them is the hysteresis"
+                ),
+            ));
+        }
+        let start_time = non_negative("segmentation.start_time", self.start_time, "s")?;
+        let stop_time = non_negative("segmentation.stop_time", self.stop_time, "s")?;
+        let min_duration = non_negative("segmentation.min_duration", self.min_duration, "s")?;
+        let pre_roll = non_negative("segmentation.pre_roll", self.pre_roll, "s")?;
+        for (key, value) in [
+            ("segmentation.start_time", start_time),
+            ("segmentation.stop_time", stop_time),
+            ("segmentation.min_duration", min_duration),
+            ("segmentation.pre_roll", pre_roll),
+        ] {
+            if value / self.dt > 1e6 {
+                return Err(bad(
+                    key,
+                    format!("{value} s is more than a million steps of dt"),
+                ));
+            }
+        }
+        let segmentation = self.segmentation_enabled.then(|| Segmentation {
+            start_speed,
+            stop_speed,
+            start_steps: steps(start_time, self.dt, 1),
+            stop_steps: steps(stop_time, self.dt, 1),
+            min_steps: steps(min_duration, self.dt, 1),
+            pre_roll_steps: steps(pre_roll, self.dt, 0),
+        });
+        let repeat = non_negative(
+            "trajectory_repeat_window",
+            self.trajectory_repeat_window,
+            "s",
+        )?;
+        let warn = non_negative("warn_interval", self.warn_interval, "s")?;
+        Ok(Settings {
+            joints: self.joints.clone(),
+            dt: self.dt,
+            dt_ns,
+            learner,
+            model_file: self.model_file.clone(),
+            fresh: self.fresh,
+            seed: u64::try_from(self.seed).ok(),
+            topics,
+            heartbeat_period_ns,
+            teleop_period_ns,
+            model_publish_interval_ns,
+            segmentation,
+            repeat_window_ns: nanos(repeat.min(1e9)),
+            warn_interval_ns: nanos(warn.min(1e9)),
+        })
+    }
+
+    /// The topic names, for remapping before validation.
+    pub fn topics_mut(&mut self) -> [&mut String; 6] {
+        [
+            &mut self.joint_states_topic,
+            &mut self.recording_topic,
+            &mut self.demonstration_topic,
+            &mut self.model_topic,
+            &mut self.heartbeat_topic,
+            &mut self.teleop_topic,
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_in_steps() {
+        let s = Settings::default();
+        assert_eq!(s.dt_ns, 10_000_000);
+        assert_eq!(s.heartbeat_period_ns, Some(50_000_000));
+        let seg = s.segmentation.unwrap();
+        assert_eq!(
+            (
+                seg.start_steps,
+                seg.stop_steps,
+                seg.min_steps,
+                seg.pre_roll_steps
+            ),
+            (10, 50, 100, 30)
+        );
+        assert_eq!(s.seed, None);
+        assert_eq!(s.joints.len(), 7);
+    }
+
+    #[test]
+    fn each_bad_value_names_its_key() {
+        type Edit = fn(&mut Config);
+        let cases: [(&str, Edit); 12] = [
+            ("joints", |c| c.joints.clear()),
+            ("joints", |c| c.joints.push("left_s0".into())),
+            ("dt", |c| c.dt = 0.0),
+            ("dt", |c| c.dt = f64::NAN),
+            ("lambda", |c| c.lambda = -1.0),
+            ("gamma", |c| c.gamma = f64::INFINITY),
+            ("topics.model", |c| c.model_topic = "/hsmm//model".into()),
+            ("topics.heartbeat", |c| {
+                c.heartbeat_topic = "/tele op".into()
+            }),
+            ("heartbeat_rate", |c| c.heartbeat_rate = -20.0),
+            ("segmentation.stop_speed", |c| c.stop_speed = 0.2),
+            ("segmentation.pre_roll", |c| c.pre_roll = f64::NAN),
+            ("model_file", |c| c.model_file = " ".into()),
+        ];
+        for (key, edit) in cases {
+            let mut c = Config::default();
+            edit(&mut c);
+            let e = c.validate().unwrap_err();
+            assert_eq!(e.key, key, "{e}");
+            assert!(
+                e.to_string().starts_with(&format!("parameter {key}: ")),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn zero_rates_turn_things_off() {
+        let c = Config {
+            heartbeat_rate: 0.0,
+            model_publish_rate: 0.0,
+            segmentation_enabled: false,
+            seed: 7,
+            ..Config::default()
+        };
+        let s = c.validate().unwrap();
+        assert_eq!(s.heartbeat_period_ns, None);
+        assert_eq!(s.model_publish_interval_ns, None);
+        assert_eq!(s.segmentation, None);
+        assert_eq!(s.seed, Some(7));
+    }
+
+    #[test]
+    fn home_expansion() {
+        let s = Settings::default();
+        let p = s.model_path(Some(std::path::Path::new("/home/op")));
+        assert_eq!(p, PathBuf::from("/home/op/.ros/operator_node/model.json"));
+    }
+}
