@@ -10,9 +10,12 @@ operator_node:
     # The model's sampling period (s); joint states are resampled onto it.
     dt: 0.01
     # DP-means distance threshold lambda (rad, Euclidean over the joints) and
-    # covariance regulariser gamma (rad^2), Algorithm 1 of the paper. With dt 0.01,
-    # lambda 0.1 gives 13 states for the six hot-stab demonstrations.
-    lambda: 0.1
+    # covariance regulariser gamma (rad^2), Algorithm 1 of the paper. lambda sets the
+    # precision of the end states: on the six hot-stab demonstrations 0.1 gives about
+    # 13 states (the paper has 14) but end-state means up to 2.6 cm short of the
+    # receptacle (the end state absorbs the slow end of the reach); 0.04 gives about
+    # 38 states and at most 0.77 cm (worst of seeds 1-10, remote_node/README.md).
+    lambda: 0.04
     gamma: 1.0e-4
     # Where the model is saved (atomically, after every demonstration and on
     # shutdown) and resumed from on start. "~/" is the home directory.

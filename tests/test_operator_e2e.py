@@ -46,7 +46,7 @@ NODE = TARGET / "debug" / "operator_node"
 HSMM = TARGET / "debug" / "hsmm"
 ISOLATED = HERE / "isolated.sh"
 LEFT = [f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
-LAMBDA, GAMMA, DT_NS = 0.1, 1e-4, 10_000_000
+LAMBDA, GAMMA, DT_NS = 0.04, 1e-4, 10_000_000  # the defaults of config/operator_node.yaml
 
 SCENARIOS = {}
 

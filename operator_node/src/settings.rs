@@ -85,7 +85,7 @@ impl Default for Config {
         Self {
             joints: baxter::Arm::Left.joint_name_strings(),
             dt: 0.01,
-            lambda: 0.1,
+            lambda: 0.04,
             gamma: 1e-4,
             model_file: "~/.ros/operator_node/model.json".into(),
             fresh: false,

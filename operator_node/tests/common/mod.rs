@@ -14,9 +14,18 @@ pub fn joints() -> Vec<String> {
     baxter::Arm::Left.joint_name_strings()
 }
 
-/// The default settings with some edits.
+/// λ of the session tests, pinned rather than the default: the test motion has a
+/// handful of states at 0.1 rad, so a state boundary is crossed a few times, not
+/// dozens (20 Hz input is interpolated linearly and lags a curved motion by a few
+/// mrad, which may move a boundary crossing by a step).
+pub const LAMBDA: f64 = 0.1;
+
+/// The default settings (with [`LAMBDA`]) and some edits.
 pub fn settings(edit: impl FnOnce(&mut Config)) -> Settings {
-    let mut c = Config::default();
+    let mut c = Config {
+        lambda: LAMBDA,
+        ..Config::default()
+    };
     edit(&mut c);
     c.validate().expect("valid test settings")
 }

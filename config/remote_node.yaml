@@ -1,0 +1,81 @@
+# remote_node: every parameter with its default.
+#   remote_node --ros-args --params-file config/remote_node.yaml -p heartbeat_timeout:=0.3
+# (remote_node --print-parameters prints the values in effect in this form.)
+remote_node:
+  ros__parameters:
+    # The teleoperated arm (right | left) and the operator's arm: a model's
+    # dimensions and a teleop command's joints must be the operator arm's.
+    arm: right
+    operator_arm: left
+    # Operator-arm values -> remote-arm values: mirror | identity | affine.
+    # affine: map_matrix (49 numbers, 7x7 row by row) and map_offset (7).
+    map: mirror
+    map_matrix: []
+    map_offset: []
+
+    # Control ticks per second (Hz); position (command = reference x) or
+    # velocity (command = reference xdot).
+    control_rate: 100.0
+    command_mode: position
+
+    # Link: seconds without a heartbeat (node's monotonic clock) before the link
+    # counts as lost; after a loss, seconds of steady heartbeat before teleop
+    # resumes; on resume during an autonomous motion: teleop (switch back) or
+    # finish (complete the motion first).
+    heartbeat_timeout: 0.5
+    resume_delay: 0.5
+    resume_policy: teleop
+
+    # Feedback: joint states older than this (s) are not fresh - no motion;
+    # an arm farther than this (rad, any joint) from the reference restarts it.
+    feedback_max_age: 0.2
+    max_tracking_error: 0.3
+
+    # Status messages per second (and one on every mode change).
+    status_rate: 10.0
+
+    # Autonomous motion: the end state to finish in (-1: infer the most probable
+    # one), stochastic | deterministic generation, the RNG seed, seconds of
+    # motion generated, seconds of the arm's own motion the situation is
+    # estimated from.
+    goal: -1
+    generation: stochastic
+    seed: 0
+    horizon: 60.0
+    situation_window: 0.25
+
+    # LQR (eqs. 2-3): R = lqr_r * I, velocity weight lqr_qv; teleop tracks its
+    # target like a state of covariance teleop_variance * I (rad^2).
+    lqr_r: 1.0
+    lqr_qv: 0.0
+    teleop_variance: 0.0001
+
+    # Durations: variance floor (steps^2), standard deviation floor as a fraction
+    # of the mean, longest stay modelled (s); models with more states are refused.
+    min_duration_variance: 1.0
+    min_duration_spread: 0.2
+    max_stay: 60.0
+    max_states: 512
+
+    # Limits on top of Baxter's position and velocity limits (baxter crate):
+    # acceleration (rad/s^2, s0 ... w2), a fraction of the velocity limits, a
+    # margin (rad) kept from the position limits.
+    acceleration_limits: [2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0]
+    velocity_scale: 1.0
+    position_margin: 0.0
+
+    # An autonomous motion is finished when, in its last state, the reference is
+    # slower than settle_velocity (rad/s) and within settle_position (rad) of the
+    # state's mean and of the arm - or after settle_timeout (s) in that state.
+    settle_velocity: 0.002
+    settle_position: 0.002
+    settle_timeout: 10.0
+
+    topics:
+      joint_states: /robot/joint_states
+      joint_command: /robot/limb/right/joint_command
+      model: /hsmm/model
+      heartbeat: /teleop/heartbeat
+      teleop_command: /teleop/command
+      goal: /remote/goal
+      status: /remote/status

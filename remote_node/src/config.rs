@@ -1,0 +1,531 @@
+//! The node's parameters (`config/remote_node.yaml`), and their validation into
+//! typed [`Settings`] once, at start-up.
+//!
+//! [`RemoteParams`] is what a ROS 2 parameter file, `-p name:=value` and the
+//! command-line flags fill in (`rosnode::Parameters::parse`): every field has a
+//! default, an unknown key is an error. [`RemoteParams::validate`] turns it into
+//! [`Settings`], or a [`ConfigError`] that names the key and says what would do.
+
+use baxter::{Arm, JOINT_COUNT, POSITION_LIMITS, VELOCITY_LIMITS};
+use hsmm::{DurationSettings, LinearMap, LqrSettings};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::limits::Limits;
+use crate::time::{secs_to_nanos, Nanos};
+
+/// How the node commands the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CommandMode {
+    /// `JointCommand.POSITION_MODE`: the command is the reference position `x`.
+    Position,
+    /// `JointCommand.VELOCITY_MODE`: the command is the reference velocity `ẋ`.
+    Velocity,
+}
+
+/// What to do when the heartbeat comes back during an autonomous motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ResumePolicy {
+    /// Return to teleoperation (after `resume_delay` of steady heartbeat).
+    Teleop,
+    /// Finish the autonomous motion first, then return to teleoperation.
+    Finish,
+}
+
+/// How the rest of the task is generated at the switch to autonomous.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Generation {
+    /// States and durations drawn with the seeded RNG (Sec. III-C, stochastic).
+    Stochastic,
+    /// The most likely state at every step (Sec. III-C, deterministic).
+    Deterministic,
+}
+
+/// How operator-arm joint values (model dimensions, teleop commands) map onto the
+/// remote arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MapKind {
+    /// Baxter's left ↔ right mirror (`baxter::mirror_map`).
+    Mirror,
+    /// The same joint values, renamed to the remote arm's joints.
+    Identity,
+    /// `x ↦ Mx + b` with `map_matrix` (row-major, 7×7) and `map_offset` (7).
+    Affine,
+}
+
+/// Every parameter of the node, with its default. Names are the ROS parameter
+/// names; `topics.*` are written as a nested map in a parameter file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RemoteParams {
+    /// The teleoperated arm, `right` or `left`.
+    pub arm: String,
+    /// The operator's arm: the joints the model and the teleop commands are in.
+    pub operator_arm: String,
+    /// `mirror`, `identity` or `affine`.
+    pub map: MapKind,
+    /// `affine` only: `M`, 49 numbers row by row.
+    pub map_matrix: Vec<f64>,
+    /// `affine` only: `b`, 7 numbers.
+    pub map_offset: Vec<f64>,
+    /// Control ticks per second, Hz.
+    pub control_rate: f64,
+    /// `position` or `velocity`.
+    pub command_mode: CommandMode,
+    /// Seconds without a heartbeat after which the link counts as lost.
+    pub heartbeat_timeout: f64,
+    /// `teleop` or `finish`.
+    pub resume_policy: ResumePolicy,
+    /// Seconds of steady heartbeat before leaving autonomous or hold for teleop.
+    pub resume_delay: f64,
+    /// Joint states older than this (seconds) are not fresh: no motion.
+    pub feedback_max_age: f64,
+    /// If the arm is farther than this (rad, any joint) from the reference, the
+    /// reference restarts from the arm.
+    pub max_tracking_error: f64,
+    /// Status messages per second, Hz (and one on every mode change).
+    pub status_rate: f64,
+    /// The end state to finish in; −1: infer it.
+    pub goal: i64,
+    /// `stochastic` or `deterministic`.
+    pub generation: Generation,
+    /// Seed of the generator's RNG (ChaCha8).
+    pub seed: u64,
+    /// Seconds of motion generated at the switch to autonomous.
+    pub horizon: f64,
+    /// Seconds of the arm's own motion the situation is estimated from.
+    pub situation_window: f64,
+    /// `r` of `R = r·I` (eq. 2), the cost of acceleration.
+    pub lqr_r: f64,
+    /// `q_v`, the velocity weight of `Q` (eq. 2); 0 for a position-only model.
+    pub lqr_qv: f64,
+    /// Variance (rad²) of the Gaussian the teleop target is tracked with: the
+    /// teleop gains are those of a state with `Σ = teleop_variance·I`.
+    pub teleop_variance: f64,
+    /// Floor of every state's duration variance, steps².
+    pub min_duration_variance: f64,
+    /// Floor of every state's duration standard deviation as a fraction of its
+    /// mean duration (operators do not repeat their timing to the step).
+    pub min_duration_spread: f64,
+    /// Longest stay modelled, seconds (caps `d_max`).
+    pub max_stay: f64,
+    /// Models with more states are refused.
+    pub max_states: usize,
+    /// Acceleration limits, rad/s², `s0 … w2`.
+    pub acceleration_limits: Vec<f64>,
+    /// Fraction of Baxter's velocity limits the reference may use, in (0, 1].
+    pub velocity_scale: f64,
+    /// Distance (rad) the reference keeps from Baxter's position limits.
+    pub position_margin: f64,
+    /// An autonomous motion is finished when, in its last state, the reference is
+    /// slower than this (rad/s, every joint) ...
+    pub settle_velocity: f64,
+    /// ... and this close (rad, every joint) to the state's mean and to the arm.
+    pub settle_position: f64,
+    /// ... or after this many seconds in its last state, whatever the arm does.
+    pub settle_timeout: f64,
+    #[serde(rename = "topics.joint_states")]
+    pub joint_states_topic: String,
+    #[serde(rename = "topics.joint_command")]
+    pub joint_command_topic: String,
+    #[serde(rename = "topics.model")]
+    pub model_topic: String,
+    #[serde(rename = "topics.heartbeat")]
+    pub heartbeat_topic: String,
+    #[serde(rename = "topics.teleop_command")]
+    pub teleop_command_topic: String,
+    #[serde(rename = "topics.goal")]
+    pub goal_topic: String,
+    #[serde(rename = "topics.status")]
+    pub status_topic: String,
+}
+
+impl Default for RemoteParams {
+    fn default() -> Self {
+        Self {
+            arm: "right".into(),
+            operator_arm: "left".into(),
+            map: MapKind::Mirror,
+            map_matrix: Vec::new(),
+            map_offset: Vec::new(),
+            control_rate: 100.0,
+            command_mode: CommandMode::Position,
+            heartbeat_timeout: 0.5,
+            resume_policy: ResumePolicy::Teleop,
+            resume_delay: 0.5,
+            feedback_max_age: 0.2,
+            max_tracking_error: 0.3,
+            status_rate: 10.0,
+            goal: -1,
+            generation: Generation::Stochastic,
+            seed: 0,
+            horizon: 60.0,
+            situation_window: 0.25,
+            lqr_r: 1.0,
+            lqr_qv: 0.0,
+            teleop_variance: 1e-4,
+            min_duration_variance: 1.0,
+            min_duration_spread: 0.2,
+            max_stay: 60.0,
+            max_states: 512,
+            acceleration_limits: vec![2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
+            velocity_scale: 1.0,
+            position_margin: 0.0,
+            settle_velocity: 0.002,
+            settle_position: 0.002,
+            settle_timeout: 10.0,
+            joint_states_topic: msgs::topics::JOINT_STATES.into(),
+            joint_command_topic: msgs::topics::RIGHT_JOINT_COMMAND.into(),
+            model_topic: msgs::topics::MODEL.into(),
+            heartbeat_topic: msgs::topics::HEARTBEAT.into(),
+            teleop_command_topic: msgs::topics::TELEOP_COMMAND.into(),
+            goal_topic: msgs::topics::GOAL.into(),
+            status_topic: msgs::topics::REMOTE_STATUS.into(),
+        }
+    }
+}
+
+/// A parameter value the node cannot run with.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("parameter {key}: {reason}")]
+pub struct ConfigError {
+    /// The parameter's name.
+    pub key: &'static str,
+    /// What is wrong and what would do.
+    pub reason: String,
+}
+
+fn bad(key: &'static str, reason: impl Into<String>) -> ConfigError {
+    ConfigError {
+        key,
+        reason: reason.into(),
+    }
+}
+
+/// A finite number `> 0`.
+fn positive(key: &'static str, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(bad(key, format!("{value} must be a finite number > 0")))
+    }
+}
+
+/// A finite number `≥ 0`.
+fn non_negative(key: &'static str, value: f64) -> Result<f64, ConfigError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(bad(key, format!("{value} must be a finite number >= 0")))
+    }
+}
+
+/// The parameters, checked and in the types the controller uses.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// The teleoperated arm.
+    pub arm: Arm,
+    /// Its joint names, `s0 … w2`: the joints picked from `/robot/joint_states`
+    /// and commanded.
+    pub joint_names: Vec<String>,
+    /// The operator arm's joint names: a model's dimensions and a teleop
+    /// command's joints must be these.
+    pub operator_joint_names: Vec<String>,
+    /// Operator-arm values → remote-arm values.
+    pub map: LinearMap,
+    /// Control period `T`, ns.
+    pub period: Nanos,
+    /// `T`, seconds.
+    pub period_secs: f64,
+    pub command_mode: CommandMode,
+    pub heartbeat_timeout: Nanos,
+    pub resume_policy: ResumePolicy,
+    pub resume_delay: Nanos,
+    pub feedback_max_age: Nanos,
+    pub max_tracking_error: f64,
+    /// Status period, ns.
+    pub status_period: Nanos,
+    /// The explicit goal from the parameter, if any.
+    pub goal: Option<usize>,
+    pub generation: Generation,
+    pub seed: u64,
+    /// Seconds.
+    pub horizon: f64,
+    /// Seconds.
+    pub situation_window: f64,
+    pub lqr: LqrSettings,
+    pub teleop_variance: f64,
+    /// `min_variance` of the duration model; `max_duration` is set per model
+    /// from [`Settings::max_stay`].
+    pub min_duration_variance: f64,
+    pub min_duration_spread: f64,
+    /// Seconds.
+    pub max_stay: f64,
+    pub max_states: usize,
+    pub limits: Limits,
+    pub settle_velocity: f64,
+    pub settle_position: f64,
+    pub settle_timeout: Nanos,
+}
+
+impl Settings {
+    /// The duration model settings for a model with period `dt`.
+    pub fn durations(&self, dt: f64) -> DurationSettings {
+        DurationSettings {
+            min_variance: self.min_duration_variance,
+            max_duration: ((self.max_stay / dt).ceil() as usize).max(1),
+        }
+    }
+}
+
+impl RemoteParams {
+    /// Checks every value; the first bad one is the error.
+    pub fn validate(&self) -> Result<Settings, ConfigError> {
+        let arm: Arm = self
+            .arm
+            .parse()
+            .map_err(|e: baxter::ParseArmError| bad("arm", e.to_string()))?;
+        let operator_arm: Arm = self
+            .operator_arm
+            .parse()
+            .map_err(|e: baxter::ParseArmError| bad("operator_arm", e.to_string()))?;
+        let map = self.linear_map(arm, operator_arm)?;
+        let rate = positive("control_rate", self.control_rate)?;
+        if rate > 10_000.0 {
+            return Err(bad("control_rate", format!("{rate} Hz: use at most 10000")));
+        }
+        let period = secs_to_nanos(1.0 / rate);
+        let status_rate = positive("status_rate", self.status_rate)?;
+        let heartbeat_timeout = positive("heartbeat_timeout", self.heartbeat_timeout)?;
+        let feedback_max_age = positive("feedback_max_age", self.feedback_max_age)?;
+        let goal = match self.goal {
+            -1 => None,
+            g if g >= 0 => Some(g as usize),
+            g => {
+                return Err(bad(
+                    "goal",
+                    format!("{g}: use an end state (>= 0) or -1 to infer"),
+                ))
+            }
+        };
+        let lqr = LqrSettings::new(self.lqr_r, self.lqr_qv).map_err(|e| {
+            let key = if e.to_string().contains("qv") {
+                "lqr_qv"
+            } else {
+                "lqr_r"
+            };
+            bad(key, e.to_string())
+        })?;
+        let accel = &self.acceleration_limits;
+        if accel.len() != JOINT_COUNT {
+            return Err(bad(
+                "acceleration_limits",
+                format!("{} values: give 7 (s0 … w2), rad/s²", accel.len()),
+            ));
+        }
+        for &a in accel {
+            positive("acceleration_limits", a)?;
+        }
+        let scale = positive("velocity_scale", self.velocity_scale)?;
+        if scale > 1.0 {
+            return Err(bad(
+                "velocity_scale",
+                format!("{scale}: at most 1 (Baxter's limits)"),
+            ));
+        }
+        let margin = non_negative("position_margin", self.position_margin)?;
+        let lower: Vec<f64> = POSITION_LIMITS.iter().map(|l| l.lower + margin).collect();
+        let upper: Vec<f64> = POSITION_LIMITS.iter().map(|l| l.upper - margin).collect();
+        if lower.iter().zip(&upper).any(|(l, u)| l >= u) {
+            return Err(bad(
+                "position_margin",
+                format!("{margin} rad leaves no room to move"),
+            ));
+        }
+        let velocity: Vec<f64> = VELOCITY_LIMITS.iter().map(|v| v * scale).collect();
+        let limits = Limits::new(lower, upper, velocity, accel.clone());
+        if self.max_states == 0 {
+            return Err(bad("max_states", "0: allow at least one state"));
+        }
+        if !(0.0..=1.0).contains(&self.min_duration_spread) {
+            return Err(bad(
+                "min_duration_spread",
+                format!("{}: a fraction in [0, 1]", self.min_duration_spread),
+            ));
+        }
+        for (key, topic) in [
+            ("topics.joint_states", &self.joint_states_topic),
+            ("topics.joint_command", &self.joint_command_topic),
+            ("topics.model", &self.model_topic),
+            ("topics.heartbeat", &self.heartbeat_topic),
+            ("topics.teleop_command", &self.teleop_command_topic),
+            ("topics.goal", &self.goal_topic),
+            ("topics.status", &self.status_topic),
+        ] {
+            if topic.trim().is_empty() {
+                return Err(bad(key, "empty topic name"));
+            }
+        }
+        Ok(Settings {
+            arm,
+            joint_names: arm.joint_name_strings(),
+            operator_joint_names: operator_arm.joint_name_strings(),
+            map,
+            period,
+            period_secs: period as f64 * 1e-9,
+            command_mode: self.command_mode,
+            heartbeat_timeout: secs_to_nanos(heartbeat_timeout),
+            resume_policy: self.resume_policy,
+            resume_delay: secs_to_nanos(non_negative("resume_delay", self.resume_delay)?),
+            feedback_max_age: secs_to_nanos(feedback_max_age),
+            max_tracking_error: positive("max_tracking_error", self.max_tracking_error)?,
+            status_period: secs_to_nanos(1.0 / status_rate),
+            goal,
+            generation: self.generation,
+            seed: self.seed,
+            horizon: positive("horizon", self.horizon)?,
+            situation_window: positive("situation_window", self.situation_window)?,
+            lqr,
+            teleop_variance: positive("teleop_variance", self.teleop_variance)?,
+            min_duration_variance: positive("min_duration_variance", self.min_duration_variance)?,
+            min_duration_spread: self.min_duration_spread,
+            max_stay: positive("max_stay", self.max_stay)?,
+            max_states: self.max_states,
+            limits,
+            settle_velocity: positive("settle_velocity", self.settle_velocity)?,
+            settle_position: positive("settle_position", self.settle_position)?,
+            settle_timeout: secs_to_nanos(positive("settle_timeout", self.settle_timeout)?),
+        })
+    }
+
+    fn linear_map(&self, arm: Arm, operator_arm: Arm) -> Result<LinearMap, ConfigError> {
+        let names = arm.joint_name_strings();
+        let affine_only = |key: &'static str, v: &[f64]| {
+            if v.is_empty() {
+                Ok(())
+            } else {
+                Err(bad(key, "only used with map: affine; leave it empty"))
+            }
+        };
+        match self.map {
+            MapKind::Mirror => {
+                affine_only("map_matrix", &self.map_matrix)?;
+                affine_only("map_offset", &self.map_offset)?;
+                if arm == operator_arm {
+                    return Err(bad(
+                        "map",
+                        format!("mirror maps one arm onto the other, but arm and operator_arm are both {arm}"),
+                    ));
+                }
+                Ok(baxter::mirror_map(operator_arm))
+            }
+            MapKind::Identity => {
+                affine_only("map_matrix", &self.map_matrix)?;
+                affine_only("map_offset", &self.map_offset)?;
+                LinearMap::diagonal(&[1.0; JOINT_COUNT], names)
+                    .map_err(|e| bad("map", e.to_string()))
+            }
+            MapKind::Affine => {
+                let n = JOINT_COUNT;
+                if self.map_matrix.len() != n * n {
+                    return Err(bad(
+                        "map_matrix",
+                        format!(
+                            "{} numbers: give 49 (7×7, row by row)",
+                            self.map_matrix.len()
+                        ),
+                    ));
+                }
+                if self.map_offset.len() != n {
+                    return Err(bad(
+                        "map_offset",
+                        format!("{} numbers: give 7", self.map_offset.len()),
+                    ));
+                }
+                let m = DMatrix::from_row_slice(n, n, &self.map_matrix);
+                if m.clone().lu().determinant().abs() < 1e-9 {
+                    return Err(bad(
+                        "map_matrix",
+                        "singular: a model mapped by it would have singular covariances",
+                    ));
+                }
+                LinearMap::new(m, DVector::from_column_slice(&self.map_offset), names)
+                    .map_err(|e| bad("map_matrix", e.to_string()))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        let s = RemoteParams::default().validate().unwrap();
+        assert_eq!(s.period, 10_000_000);
+        assert_eq!(s.joint_names[0], "right_s0");
+        assert_eq!(s.operator_joint_names[6], "left_w2");
+        assert_eq!(
+            s.map.apply_point(&[1.0; 7]),
+            vec![-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0]
+        );
+        assert_eq!(s.goal, None);
+    }
+
+    #[test]
+    fn bad_values_name_the_key() {
+        type Change = Box<dyn Fn(&mut RemoteParams)>;
+        let cases: Vec<(&str, Change)> = vec![
+            ("control_rate", Box::new(|p| p.control_rate = 0.0)),
+            (
+                "heartbeat_timeout",
+                Box::new(|p| p.heartbeat_timeout = f64::NAN),
+            ),
+            ("arm", Box::new(|p| p.arm = "middle".into())),
+            ("map", Box::new(|p| p.operator_arm = "right".into())),
+            (
+                "acceleration_limits",
+                Box::new(|p| p.acceleration_limits = vec![1.0; 6]),
+            ),
+            (
+                "acceleration_limits",
+                Box::new(|p| p.acceleration_limits[3] = -1.0),
+            ),
+            ("lqr_r", Box::new(|p| p.lqr_r = 0.0)),
+            ("lqr_qv", Box::new(|p| p.lqr_qv = -1.0)),
+            ("goal", Box::new(|p| p.goal = -2)),
+            ("velocity_scale", Box::new(|p| p.velocity_scale = 1.5)),
+            ("position_margin", Box::new(|p| p.position_margin = 2.0)),
+            ("map_matrix", Box::new(|p| p.map_matrix = vec![1.0])),
+            (
+                "map_matrix",
+                Box::new(|p| {
+                    p.map = MapKind::Affine;
+                    p.map_matrix = vec![0.0; 49];
+                    p.map_offset = vec![0.0; 7];
+                }),
+            ),
+            ("topics.model", Box::new(|p| p.model_topic = " ".into())),
+            (
+                "min_duration_spread",
+                Box::new(|p| p.min_duration_spread = 2.0),
+            ),
+        ];
+        for (key, change) in cases {
+            let mut p = RemoteParams::default();
+            change(&mut p);
+            let e = p.validate().unwrap_err();
+            assert_eq!(e.key, key, "{e}");
+            assert!(
+                e.to_string().starts_with(&format!("parameter {key}: ")),
+                "{e}"
+            );
+        }
+    }
+}

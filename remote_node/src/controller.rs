@@ -1,0 +1,587 @@
+//! [`RemoteController`]: the remote node without DDS and without a clock.
+//!
+//! Inputs are `handle_*(now, message)`; outputs are polled: [`poll_command`]
+//! runs a control tick when one is due and returns the joint command,
+//! [`poll_status`] a status report when one is due (periodically and after every
+//! mode change), [`poll_event`] what the node should log; [`poll_timeout`] says
+//! when to call again. `now` is the node's monotonic clock in nanoseconds.
+//!
+//! # Modes (decided at each control tick)
+//! | from | to | when |
+//! |---|---|---|
+//! | waiting | teleop | a heartbeat within `heartbeat_timeout` |
+//! | teleop | autonomous | the first tick with `now − last heartbeat > heartbeat_timeout`, with a model |
+//! | teleop | hold | the same, without a model |
+//! | autonomous | teleop | `resume_policy: teleop`, heartbeats steady over `resume_delay` |
+//! | autonomous | hold / teleop | the motion finished (teleop if the heartbeat is steady) |
+//! | autonomous | hold | no plan can be made (no situation, bad explicit goal) |
+//! | hold | teleop | heartbeats steady over `resume_delay` |
+//!
+//! Motion only ever comes from the reference state, stepped within the limits
+//! ([`crate::limits`]), so no switch makes the command jump; without fresh joint
+//! states no motion is commanded (position mode: nothing is sent, the robot holds
+//! its last command; velocity mode: zero velocities).
+//!
+//! [`poll_command`]: RemoteController::poll_command
+//! [`poll_status`]: RemoteController::poll_status
+//! [`poll_event`]: RemoteController::poll_event
+//! [`poll_timeout`]: RemoteController::poll_timeout
+
+use std::collections::VecDeque;
+
+use hsmm::{Gains, LqrError};
+use msgs::{HsmmModel, JointState};
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use thiserror::Error;
+
+use crate::autonomy::{infer_goal, GoalBelief, Plan, PlanError};
+use crate::config::{CommandMode, ResumePolicy, Settings};
+use crate::feedback::{pick, History, InputError};
+use crate::limits::Reference;
+use crate::model_cache::{ModelCache, ModelRejected, ModelUpdate};
+use crate::output::{Command, Mode, Status};
+use crate::time::{nanos_to_secs, secs_to_nanos, Nanos};
+
+/// Most control periods one late tick integrates.
+pub const MAX_CATCH_UP: u64 = 10;
+
+/// Something worth a log line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// The mode changed at a tick.
+    ModeChanged { at: Nanos, from: Mode, to: Mode },
+    /// An autonomous motion was planned.
+    Planned {
+        at: Nanos,
+        goal: Option<GoalBelief>,
+        first_state: usize,
+        steps: usize,
+    },
+    /// No autonomous motion could be planned: the arm holds.
+    PlanFailed { at: Nanos, error: PlanError },
+    /// The arm was too far from the reference; the reference restarted from it.
+    Resynced { at: Nanos, error: f64 },
+}
+
+/// A `/remote/goal` value that cannot be used.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum GoalError {
+    /// Below −1.
+    #[error("goal {0}: use an end state (>= 0), or -1 to infer the goal")]
+    Negative(i32),
+    /// Not an end state of the model in use.
+    #[error("goal {goal} is not an end state of the model in use (end states: {end_states:?})")]
+    NotEndState { goal: usize, end_states: Vec<usize> },
+}
+
+/// The operator's command, mapped onto the remote arm.
+#[derive(Debug, Clone)]
+struct TeleopTarget {
+    at: Nanos,
+    x: DVector<f64>,
+    v: DVector<f64>,
+}
+
+/// The remote node's logic (module docs).
+#[derive(Debug)]
+pub struct RemoteController {
+    settings: Settings,
+    models: ModelCache,
+    rng: ChaCha8Rng,
+    mode: Mode,
+    status_due_to_change: bool,
+    events: VecDeque<Event>,
+    last_heartbeat: Option<Nanos>,
+    /// First heartbeat after the last gap longer than the timeout.
+    streak_start: Nanos,
+    history: History,
+    reference: Option<Reference>,
+    teleop_gains: Gains,
+    teleop_target: Option<TeleopTarget>,
+    plan: Option<Plan>,
+    goal_request: Option<usize>,
+    belief: Option<GoalBelief>,
+    next_tick: Nanos,
+    next_status: Nanos,
+}
+
+impl RemoteController {
+    /// A controller in `waiting`, with no model; the first tick and status are due
+    /// at `now`.
+    pub fn new(settings: Settings, now: Nanos) -> Result<Self, LqrError> {
+        let d = settings.joint_names.len();
+        // Teleop tracks its target like a state with Σ = teleop_variance·I (eq. 3).
+        let sigma = DMatrix::identity(d, d) * settings.teleop_variance;
+        let teleop_gains = Gains::for_covariance(0, &sigma, settings.period_secs, settings.lqr)?;
+        Ok(Self {
+            rng: ChaCha8Rng::seed_from_u64(settings.seed),
+            goal_request: settings.goal,
+            models: ModelCache::default(),
+            mode: Mode::Waiting,
+            status_due_to_change: false,
+            events: VecDeque::new(),
+            last_heartbeat: None,
+            streak_start: 0,
+            history: History::default(),
+            reference: None,
+            teleop_gains,
+            teleop_target: None,
+            plan: None,
+            belief: None,
+            next_tick: now,
+            next_status: now,
+            settings,
+        })
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The model in use.
+    pub fn model(&self) -> Option<&std::sync::Arc<crate::PreparedModel>> {
+        self.models.current()
+    }
+
+    /// The autonomous motion being tracked (or the last one).
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+
+    /// The reference state `[x; ẋ]`, once the arm has been seen.
+    pub fn reference(&self) -> Option<&Reference> {
+        self.reference.as_ref()
+    }
+
+    // ------------------------------------------------------------------ inputs
+
+    /// A heartbeat arrived.
+    pub fn handle_heartbeat(&mut self, now: Nanos) {
+        let gap = self.last_heartbeat.map(|t| now.saturating_sub(t));
+        if gap.is_none_or(|g| g > self.settings.heartbeat_timeout) {
+            self.streak_start = now;
+        }
+        self.last_heartbeat = Some(self.last_heartbeat.map_or(now, |t| t.max(now)));
+    }
+
+    /// `/robot/joint_states`: the remote arm's joints are picked by name.
+    pub fn handle_joint_state(&mut self, now: Nanos, msg: &JointState) -> Result<(), InputError> {
+        let q = pick(
+            &self.settings.joint_names,
+            &msg.name,
+            &msg.position,
+            "position",
+        )?;
+        let keep = secs_to_nanos(self.settings.situation_window + 1.0);
+        self.history.push(now, q, keep);
+        Ok(())
+    }
+
+    /// `/teleop/command`: the operator arm's joints (unmirrored); velocities are
+    /// used as the target velocity `μ^ẋ` of eq. (3) when given.
+    pub fn handle_teleop_command(
+        &mut self,
+        now: Nanos,
+        msg: &JointState,
+    ) -> Result<(), InputError> {
+        let names = &self.settings.operator_joint_names;
+        let q = pick(names, &msg.name, &msg.position, "position")?;
+        let v = if msg.velocity.is_empty() {
+            DVector::zeros(q.len())
+        } else {
+            pick(names, &msg.name, &msg.velocity, "velocity")?
+        };
+        let map = &self.settings.map;
+        self.teleop_target = Some(TeleopTarget {
+            at: now,
+            x: DVector::from_vec(map.apply_point(q.as_slice())),
+            v: DVector::from_vec(map.apply_velocity(v.as_slice())),
+        });
+        Ok(())
+    }
+
+    /// `/hsmm/model`: validated, mapped and prepared, or refused (the model in use
+    /// stays). A new model drops an explicit goal that is not one of its end
+    /// states. The preparation (mapping, duration tables, one Riccati equation per
+    /// state) can take a while for a large model: a caller that must stay
+    /// responsive does it in two halves, [`screen_model`](Self::screen_model) and
+    /// [`handle_prepared`](Self::handle_prepared), with
+    /// [`crate::model_cache::prepare`] elsewhere in between.
+    pub fn handle_model(
+        &mut self,
+        now: Nanos,
+        msg: &HsmmModel,
+    ) -> Result<ModelUpdate, ModelRejected> {
+        match self.screen_model(msg)? {
+            None => Ok(ModelUpdate::Duplicate),
+            Some(model) => {
+                let prepared = crate::model_cache::prepare(model, &self.settings)?;
+                self.handle_prepared(now, prepared)
+            }
+        }
+    }
+
+    /// The cheap checks of a model message (valid, not older than the model in
+    /// use): the model to prepare, or `None` for the revision in use.
+    pub fn screen_model(&self, msg: &HsmmModel) -> Result<Option<hsmm::Model>, ModelRejected> {
+        self.models.screen(msg)
+    }
+
+    /// A model prepared off the loop ([`crate::model_cache::prepare`]) becomes
+    /// the one in use, if it is still the newest.
+    pub fn handle_prepared(
+        &mut self,
+        _now: Nanos,
+        prepared: crate::PreparedModel,
+    ) -> Result<ModelUpdate, ModelRejected> {
+        let update = self.models.install(prepared)?;
+        if let (ModelUpdate::Accepted { .. }, Some(g)) = (&update, self.goal_request) {
+            if !self.models.current().is_some_and(|m| m.is_end_state(g)) {
+                self.goal_request = None;
+            }
+        }
+        Ok(update)
+    }
+
+    /// `/remote/goal`: an end state to finish in, or −1 to infer it. A running
+    /// autonomous motion is re-planned towards the new goal from where it is.
+    pub fn handle_goal(&mut self, _now: Nanos, goal: i32) -> Result<(), GoalError> {
+        let request = match goal {
+            -1 => None,
+            g if g < -1 => return Err(GoalError::Negative(g)),
+            g => {
+                let g = g as usize;
+                if let Some(m) = self.models.current() {
+                    if !m.is_end_state(g) {
+                        return Err(GoalError::NotEndState {
+                            goal: g,
+                            end_states: m.model.end_states(),
+                        });
+                    }
+                }
+                Some(g)
+            }
+        };
+        if request != self.goal_request {
+            self.goal_request = request;
+            if self.mode == Mode::Autonomous {
+                self.plan = None;
+            }
+        }
+        Ok(())
+    }
+
+    // ----------------------------------------------------------------- outputs
+
+    /// When to call [`poll_command`](Self::poll_command) /
+    /// [`poll_status`](Self::poll_status) next.
+    /// 0 when a status is due at once (after a mode change).
+    pub fn poll_timeout(&self) -> Nanos {
+        if self.status_due_to_change {
+            return 0;
+        }
+        self.next_tick.min(self.next_status)
+    }
+
+    /// When the next control tick is due.
+    pub fn next_tick(&self) -> Nanos {
+        self.next_tick
+    }
+
+    /// When the last heartbeat arrived, if one did.
+    pub fn last_heartbeat(&self) -> Option<Nanos> {
+        self.last_heartbeat
+    }
+
+    /// Runs the control tick if one is due at `now`: mode machine, controller
+    /// step. Returns the command to send, if any.
+    pub fn poll_command(&mut self, now: Nanos) -> Option<Command> {
+        let periods = self.periods_due(now);
+        if periods == 0 {
+            return None;
+        }
+        self.next_tick += periods * self.settings.period;
+        if self.next_tick <= now {
+            // Later than MAX_CATCH_UP periods: let the reference lag, do not burst.
+            self.next_tick = now + self.settings.period;
+        }
+        self.tick(now, periods)
+    }
+
+    /// How many control periods a tick at `now` integrates: 0 when none is due,
+    /// 1 on time, more when the caller was late (the reference keeps up with real
+    /// time, so a velocity command means what it says), at most
+    /// [`MAX_CATCH_UP`].
+    pub fn periods_due(&self, now: Nanos) -> u64 {
+        if now < self.next_tick {
+            0
+        } else {
+            (1 + (now - self.next_tick) / self.settings.period).min(MAX_CATCH_UP)
+        }
+    }
+
+    /// A status report, if one is due at `now` (the status period elapsed, or the
+    /// mode changed).
+    pub fn poll_status(&mut self, now: Nanos) -> Option<Status> {
+        let periodic = now >= self.next_status;
+        if !periodic && !self.status_due_to_change {
+            return None;
+        }
+        if periodic {
+            self.next_status += self.settings.status_period;
+            if self.next_status <= now {
+                self.next_status = now + self.settings.status_period;
+            }
+            if self.mode == Mode::Teleop {
+                self.update_belief();
+            }
+        }
+        self.status_due_to_change = false;
+        Some(self.status(now))
+    }
+
+    /// The next thing worth logging.
+    pub fn poll_event(&mut self) -> Option<Event> {
+        self.events.pop_front()
+    }
+
+    /// The status now (without consuming anything).
+    pub fn status(&self, now: Nanos) -> Status {
+        let model = self.models.current();
+        Status {
+            at: now,
+            mode: self.mode,
+            model_id: model.map_or(String::new(), |m| m.model_id().to_string()),
+            revision: model.map_or(0, |m| m.revision()),
+            current_state: match (&self.plan, self.mode) {
+                (Some(p), Mode::Autonomous) => Some(p.current_state()),
+                _ => None,
+            },
+            since_heartbeat: self
+                .last_heartbeat
+                .map(|t| nanos_to_secs(now.saturating_sub(t))),
+            goal: self.belief,
+        }
+    }
+
+    // ---------------------------------------------------------------- the tick
+
+    fn tick(&mut self, now: Nanos, periods: u64) -> Option<Command> {
+        self.update_mode(now);
+        let Some(arm) = self.fresh_feedback(now) else {
+            // No fresh feedback: no motion. Restart the reference from the arm
+            // when feedback returns.
+            self.reference = None;
+            return match self.settings.command_mode {
+                CommandMode::Position => None,
+                CommandMode::Velocity => Some(self.command(DVector::zeros(self.dimension()))),
+            };
+        };
+        let t = self.settings.period_secs;
+        let limits = &self.settings.limits;
+        let mut reference = match self.reference.take() {
+            Some(r) => {
+                let error = (&r.x - &arm).amax();
+                if error > self.settings.max_tracking_error {
+                    // The arm is not following: restart the position from it and
+                    // keep the velocity, as far as it can still stop before a limit.
+                    self.events.push_back(Event::Resynced { at: now, error });
+                    limits.restart_at(&r, &arm)
+                } else {
+                    r
+                }
+            }
+            None => Reference::at_rest(limits.clamp_position(&arm)),
+        };
+        if self.mode == Mode::Autonomous && self.plan.is_none() {
+            self.make_plan(now);
+        }
+        for _ in 0..periods {
+            reference = self.step(reference, t);
+        }
+        if self.mode == Mode::Autonomous
+            && self
+                .plan
+                .as_ref()
+                .is_some_and(|p| p.finished(&reference, &arm, &self.settings))
+        {
+            let to = if self.link_restored(now) {
+                Mode::Teleop
+            } else {
+                Mode::Hold
+            };
+            self.set_mode(now, to);
+        }
+        let values = match self.settings.command_mode {
+            CommandMode::Position => reference.x.clone(),
+            CommandMode::Velocity => reference.v.clone(),
+        };
+        self.reference = Some(reference);
+        Some(self.command(values))
+    }
+
+    /// One control period of the current mode's controller.
+    fn step(&mut self, reference: Reference, t: f64) -> Reference {
+        let limits = &self.settings.limits;
+        match self.mode {
+            Mode::Waiting | Mode::Hold => limits.brake(&reference, t),
+            Mode::Teleop => match &self.teleop_target {
+                Some(target) if target.at >= self.streak_start => {
+                    // Eq. (3): u = K^P(μ^x − x) + K^V(μ^ẋ − ẋ).
+                    let g = &self.teleop_gains;
+                    let u = &g.stiffness * (&target.x - &reference.x)
+                        + &g.damping * (&target.v - &reference.v);
+                    limits.step(&reference, &u, t)
+                }
+                _ => limits.brake(&reference, t),
+            },
+            Mode::Autonomous => match &mut self.plan {
+                Some(plan) => {
+                    let u = plan.control(&reference);
+                    plan.advance(self.settings.period);
+                    limits.step(&reference, &u, t)
+                }
+                None => limits.brake(&reference, t),
+            },
+        }
+    }
+
+    fn dimension(&self) -> usize {
+        self.settings.joint_names.len()
+    }
+
+    fn command(&self, values: DVector<f64>) -> Command {
+        Command {
+            mode: self.settings.command_mode,
+            names: self.settings.joint_names.clone(),
+            values: values.iter().copied().collect(),
+        }
+    }
+
+    fn fresh_feedback(&self, now: Nanos) -> Option<DVector<f64>> {
+        let (t, q) = self.history.latest()?;
+        (now.saturating_sub(*t) <= self.settings.feedback_max_age).then(|| q.clone())
+    }
+
+    fn link_alive(&self, now: Nanos) -> bool {
+        self.last_heartbeat
+            .is_some_and(|t| now.saturating_sub(t) <= self.settings.heartbeat_timeout)
+    }
+
+    /// Alive, and heartbeats received without a gap longer than the timeout over
+    /// at least `resume_delay` (from the first of the streak to the last).
+    fn link_restored(&self, now: Nanos) -> bool {
+        self.link_alive(now)
+            && self
+                .last_heartbeat
+                .is_some_and(|t| t.saturating_sub(self.streak_start) >= self.settings.resume_delay)
+    }
+
+    fn update_mode(&mut self, now: Nanos) {
+        let to = match self.mode {
+            Mode::Waiting if self.link_alive(now) => Mode::Teleop,
+            Mode::Teleop if !self.link_alive(now) => {
+                if self.models.current().is_some() {
+                    Mode::Autonomous
+                } else {
+                    Mode::Hold
+                }
+            }
+            Mode::Autonomous
+                if self.settings.resume_policy == ResumePolicy::Teleop
+                    && self.link_restored(now) =>
+            {
+                Mode::Teleop
+            }
+            Mode::Hold if self.link_restored(now) => Mode::Teleop,
+            same => same,
+        };
+        self.set_mode(now, to);
+    }
+
+    fn set_mode(&mut self, now: Nanos, to: Mode) {
+        if to == self.mode {
+            return;
+        }
+        self.events.push_back(Event::ModeChanged {
+            at: now,
+            from: self.mode,
+            to,
+        });
+        if to == Mode::Autonomous {
+            // Plan afresh from where the arm is now (the last plan is kept until
+            // then, for inspection).
+            self.plan = None;
+        }
+        self.mode = to;
+        self.status_due_to_change = true;
+    }
+
+    fn window(&self, dt: f64) -> Vec<Vec<f64>> {
+        self.history.resampled(
+            secs_to_nanos(dt),
+            secs_to_nanos(self.settings.situation_window),
+            self.settings.feedback_max_age,
+        )
+    }
+
+    fn make_plan(&mut self, now: Nanos) {
+        let Some(model) = self.models.current().cloned() else {
+            return;
+        };
+        let window = self.window(model.model.dt);
+        match Plan::new(
+            model,
+            &window,
+            self.goal_request,
+            &self.settings,
+            &mut self.rng,
+        ) {
+            Ok(plan) => {
+                self.belief = plan.goal();
+                self.events.push_back(Event::Planned {
+                    at: now,
+                    goal: plan.goal(),
+                    first_state: plan.current_state(),
+                    steps: plan.states().len(),
+                });
+                self.plan = Some(plan);
+            }
+            Err(error) => {
+                self.events.push_back(Event::PlanFailed { at: now, error });
+                self.set_mode(now, Mode::Hold);
+            }
+        }
+    }
+
+    /// In teleop: the goal the operator heads for, from the arm's own motion.
+    fn update_belief(&mut self) {
+        let Some(model) = self.models.current().cloned() else {
+            return;
+        };
+        let window = self.window(model.model.dt);
+        let Ok((situation, inferred)) = infer_goal(&model, &window) else {
+            return;
+        };
+        self.belief = match self.goal_request {
+            Some(g) => Some(GoalBelief {
+                state: g,
+                probability: model
+                    .situation_goals(&situation)
+                    .into_iter()
+                    .find(|(s, _)| *s == g)
+                    .map_or(0.0, |(_, p)| p),
+                explicit: true,
+            }),
+            None => inferred,
+        };
+    }
+}

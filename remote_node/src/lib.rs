@@ -1,0 +1,46 @@
+//! The teleoperated side of semi-autonomous teleoperation (the paper's right arm):
+//! it tracks the operator while the link is alive and, when the heartbeat times
+//! out, finishes the task alone with the HSMM learned on the operator side and
+//! the infinite-horizon LQR of eqs. (2)–(3).
+//!
+//! This library is the node without DDS and without a clock (the quinn-proto
+//! shape): [`RemoteController`] is driven by `handle_*(now, message)` and polled
+//! for commands, status and its next deadline. The binary (`src/main.rs`) only
+//! turns DDS messages into calls and outputs into messages.
+//!
+//! # Layout
+//! - [`controller`]: [`RemoteController`], the mode machine (waiting, teleop,
+//!   autonomous, hold), the heartbeat watchdog and the control tick.
+//! - [`autonomy`]: the situation estimate, goal inference and generated motion
+//!   of an autonomous phase ([`Plan`]).
+//! - [`model_cache`]: validation, revision order, mapping onto the remote arm,
+//!   generator and gains, once per model revision.
+//! - [`limits`]: the reference state and the double integrator with position,
+//!   velocity and acceleration limits.
+//! - [`feedback`]: picking joints by name, the arm's recent motion resampled at
+//!   the model's `dt`.
+//! - [`config`]: the parameters and their validation into [`Settings`].
+//! - [`output`]: commands and status, and their ROS messages.
+//! - [`warn`]: rate-limited warnings; [`time`]: monotonic nanoseconds.
+
+pub mod autonomy;
+pub mod config;
+pub mod controller;
+pub mod feedback;
+pub mod limits;
+pub mod model_cache;
+pub mod output;
+pub mod time;
+pub mod warn;
+
+pub use autonomy::{GoalBelief, Plan, PlanError};
+pub use config::{
+    CommandMode, ConfigError, Generation, MapKind, RemoteParams, ResumePolicy, Settings,
+};
+pub use controller::{Event, GoalError, RemoteController};
+pub use feedback::InputError;
+pub use limits::{Limits, Reference};
+pub use model_cache::{ModelRejected, ModelUpdate, PreparedModel};
+pub use output::{Command, Mode, Status};
+pub use time::{nanos_to_secs, secs_to_nanos, Nanos};
+pub use warn::RateLimiter;

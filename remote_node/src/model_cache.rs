@@ -1,0 +1,228 @@
+//! The model in use: received, validated, mapped onto the remote arm and prepared
+//! (generator, LQR gains) once per revision.
+//!
+//! A message becomes the model in use only if all of these hold, else it is
+//! refused with the reason and the cached model stays:
+//! - it converts into a valid `hsmm::Model` (`msgs::convert`, which applies
+//!   `Model::validate`: NaN, sizes, SPD covariances, stochastic rows, …);
+//! - it is not an older revision of the model in use (same `model_id`); the same
+//!   revision again is a harmless duplicate (DDS may redeliver it);
+//! - its dimensions are the operator arm's joints, in order;
+//! - it has at most `max_states` states;
+//! - mapped onto the remote arm (`μ' = Mμ + b`, `Σ' = MΣMᵀ`) it is still valid,
+//!   and the duration tables and every state's Riccati equation can be built.
+
+use std::sync::Arc;
+
+use hsmm::{GenerateError, Generator, LqrError, MapError, Model, Tracker};
+use msgs::{ConvertError, HsmmModel};
+use thiserror::Error;
+
+use crate::config::Settings;
+
+/// A model prepared for the remote arm.
+#[derive(Debug)]
+pub struct PreparedModel {
+    /// The model mapped onto the remote arm (dimensions renamed to its joints),
+    /// with the duration variances floored as the settings say.
+    pub model: Model,
+    /// Its generator (duration tables, chain, emissions) for state estimation and
+    /// sequence generation.
+    pub generator: Generator,
+    /// Its LQR gains (eq. 3) for the control period `T`.
+    pub tracker: Tracker,
+    /// `h_ig = P(the task ends in g | the current stay is of i)`, K×K
+    /// ([`hsmm::Chain::absorption`]), once per revision: goal inference needs it
+    /// at every status.
+    pub absorption: nalgebra::DMatrix<f64>,
+}
+
+impl PreparedModel {
+    /// `model_id` of the model.
+    pub fn model_id(&self) -> &str {
+        &self.model.model_id
+    }
+
+    /// Revision of the model.
+    pub fn revision(&self) -> u64 {
+        self.model.revision
+    }
+
+    /// `P(the task ends in g | situation)` for every end state `g`: the mass that
+    /// has ended already counts for its state, an active stay of `i` by `h_ig`
+    /// ([`hsmm::Generator::situation_goals`], with `h` cached).
+    pub fn situation_goals(&self, situation: &hsmm::Situation) -> Vec<(usize, f64)> {
+        let k = self.model.state_count();
+        let active: Vec<f64> = situation
+            .table
+            .chunks(situation.d_max)
+            .map(|row| row.iter().sum())
+            .collect();
+        (0..k)
+            .filter(|&g| self.model.end_probabilities[g] > 0.0)
+            .map(|g| {
+                let moving: f64 = (0..k).map(|i| active[i] * self.absorption[(i, g)]).sum();
+                (g, moving + situation.done.get(g).copied().unwrap_or(0.0))
+            })
+            .collect()
+    }
+
+    /// Whether the task can end in `state` (a goal).
+    pub fn is_end_state(&self, state: usize) -> bool {
+        state < self.model.state_count() && self.model.end_probabilities[state] > 0.0
+    }
+}
+
+/// Why a model message was refused.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ModelRejected {
+    /// The message does not describe a valid model.
+    #[error("invalid model: {0}")]
+    Invalid(#[from] ConvertError),
+    /// An older revision of the model in use.
+    #[error("model {model_id:?} revision {revision} is older than revision {current} in use")]
+    Stale {
+        model_id: String,
+        revision: u64,
+        current: u64,
+    },
+    /// The model is not over the operator arm's joints.
+    #[error("model dimensions {found:?} are not the operator arm's joints {expected:?}")]
+    WrongJoints {
+        expected: Vec<String>,
+        found: Vec<String>,
+    },
+    /// More states than the node accepts.
+    #[error("model has {count} states, more than max_states = {max}")]
+    TooManyStates { count: usize, max: usize },
+    /// Mapping onto the remote arm failed.
+    #[error("cannot map the model onto the remote arm: {0}")]
+    Map(#[from] MapError),
+    /// The duration tables could not be built.
+    #[error("cannot prepare the model for generation: {0}")]
+    Generate(#[from] GenerateError),
+    /// A state's LQR could not be solved.
+    #[error("cannot compute the LQR gains: {0}")]
+    Lqr(#[from] LqrError),
+}
+
+/// What an accepted message did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ModelUpdate {
+    /// A new model (or revision) is in use.
+    Accepted {
+        model_id: String,
+        revision: u64,
+        states: usize,
+    },
+    /// The revision in use, again: nothing changed.
+    Duplicate,
+}
+
+/// Checks, maps and prepares a valid model (no revision check).
+pub fn prepare(model: Model, settings: &Settings) -> Result<PreparedModel, ModelRejected> {
+    if model.dimension_names != settings.operator_joint_names {
+        return Err(ModelRejected::WrongJoints {
+            expected: settings.operator_joint_names.clone(),
+            found: model.dimension_names,
+        });
+    }
+    if model.state_count() > settings.max_states {
+        return Err(ModelRejected::TooManyStates {
+            count: model.state_count(),
+            max: settings.max_states,
+        });
+    }
+    let mut mapped = model.map(&settings.map)?;
+    // Duration floor: σ^D_i ≥ spread·μ^D_i (and σ²^D_i ≥ min_duration_variance in
+    // the duration model), so that a state seen once does not pin its duration to
+    // the step.
+    for (var, mean) in mapped
+        .duration_variances
+        .iter_mut()
+        .zip(&mapped.duration_means)
+    {
+        *var = var.max((settings.min_duration_spread * mean).powi(2));
+    }
+    let generator = Generator::new(&mapped, settings.durations(mapped.dt))?;
+    // The gains of eq. (3) for the control period, which need not be the model's dt.
+    let mut for_control = mapped.clone();
+    for_control.dt = settings.period_secs;
+    let tracker = Tracker::new(&for_control, settings.lqr)?;
+    let absorption = generator.chain().absorption();
+    Ok(PreparedModel {
+        model: mapped,
+        generator,
+        tracker,
+        absorption,
+    })
+}
+
+/// The model in use, if any.
+#[derive(Debug, Default)]
+pub struct ModelCache {
+    current: Option<Arc<PreparedModel>>,
+}
+
+impl ModelCache {
+    /// The model in use.
+    pub fn current(&self) -> Option<&Arc<PreparedModel>> {
+        self.current.as_ref()
+    }
+
+    /// Offers a message: it replaces the model in use if it passes every check
+    /// (module docs); otherwise nothing changes. [`ModelCache::screen`], then
+    /// [`prepare`], then [`ModelCache::install`].
+    pub fn offer(
+        &mut self,
+        msg: &HsmmModel,
+        settings: &Settings,
+    ) -> Result<ModelUpdate, ModelRejected> {
+        match self.screen(msg)? {
+            None => Ok(ModelUpdate::Duplicate),
+            Some(model) => self.install(prepare(model, settings)?),
+        }
+    }
+
+    /// The cheap checks: the message is a valid model, and not the revision in
+    /// use (`None`) or an older one of the same `model_id` (an error).
+    pub fn screen(&self, msg: &HsmmModel) -> Result<Option<Model>, ModelRejected> {
+        let model = Model::try_from(msg)?;
+        self.check_order(model.model_id.as_str(), model.revision)?;
+        Ok(match &self.current {
+            Some(c) if c.model_id() == model.model_id && c.revision() == model.revision => None,
+            _ => Some(model),
+        })
+    }
+
+    /// Makes a prepared model the one in use, unless a model of the same id and
+    /// a revision at least as high came in meanwhile.
+    pub fn install(&mut self, prepared: PreparedModel) -> Result<ModelUpdate, ModelRejected> {
+        self.check_order(prepared.model_id(), prepared.revision())?;
+        if self.current.as_ref().is_some_and(|c| {
+            c.model_id() == prepared.model_id() && c.revision() == prepared.revision()
+        }) {
+            return Ok(ModelUpdate::Duplicate);
+        }
+        let update = ModelUpdate::Accepted {
+            model_id: prepared.model_id().to_string(),
+            revision: prepared.revision(),
+            states: prepared.model.state_count(),
+        };
+        self.current = Some(Arc::new(prepared));
+        Ok(update)
+    }
+
+    fn check_order(&self, model_id: &str, revision: u64) -> Result<(), ModelRejected> {
+        match &self.current {
+            Some(c) if c.model_id() == model_id && revision < c.revision() => {
+                Err(ModelRejected::Stale {
+                    model_id: model_id.to_string(),
+                    revision,
+                    current: c.revision(),
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+}
