@@ -291,7 +291,8 @@ def kinesthetic_hotstab_equals_hsmm_learn(domain):
         seconds = int(demo["samples"]) * DT_NS / 1e9
         n = sum(1 for at, _ in received if on <= at <= off + slack)
         assert 2 <= n <= int(np.ceil(seconds * 2.0)) + 2, (n, seconds)
-    assert int(stats["saves"]) == len(demos)
+    # Every published revision was saved first (durable before seen).
+    assert int(stats["saves"]) == int(stats["publications"]), stats
 
     # The samples, resampled here from the simulator's joint states.
     msgs = sorted(states.values(), key=lambda m: stamp_ns(m.header.stamp))

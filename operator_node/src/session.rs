@@ -259,6 +259,8 @@ pub struct OperatorSession {
     publish_due: bool,
     saved_revision: Option<u64>,
     save_due: bool,
+    /// The revision whose save failed: published without a second try.
+    failed_save: Option<u64>,
     // Link timing.
     next_heartbeat: Option<u64>,
     next_teleop: u64,
@@ -311,6 +313,7 @@ impl OperatorSession {
             publish_due: resumed.is_some(),
             saved_revision: resumed,
             save_due: false,
+            failed_save: None,
             next_heartbeat: settings.heartbeat_period_ns.map(|_| now),
             next_teleop: now,
             teleop_fresh: false,
@@ -506,16 +509,24 @@ impl OperatorSession {
     }
 
     /// The binary could not save the model: the next end of a demonstration (or the
-    /// shutdown) tries again.
+    /// shutdown) tries again; the revision is published all the same.
     pub fn handle_save_failed(&mut self) {
         self.saved_revision = None;
+        self.failed_save = Some(self.revision());
     }
 
     /// The next output, if one is due at `now`.
+    ///
+    /// A revision is saved before it is published (durable before seen): a remote
+    /// can never hold a revision that a restarted operator no longer has, so a
+    /// kill -9 in the middle of a demonstration loses no published revision.
     pub fn poll_output(&mut self, now: u64) -> Option<Output> {
         let revision = self.revision();
         let changed = self.unpublished();
-        if self.save_due {
+        let publish_now =
+            changed && (self.publish_due || self.publish_time().is_some_and(|t| now >= t));
+        let unsaved = self.saved_revision != Some(revision) && self.failed_save != Some(revision);
+        if self.save_due || (publish_now && unsaved) {
             self.save_due = false;
             if self.saved_revision != Some(revision) {
                 if let Some(model) = self.model() {
@@ -525,7 +536,7 @@ impl OperatorSession {
                 }
             }
         }
-        if changed && (self.publish_due || self.publish_time().is_some_and(|t| now >= t)) {
+        if publish_now {
             if let Some(model) = self.model() {
                 self.publish_due = false;
                 self.published_revision = Some(revision);

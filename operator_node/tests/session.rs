@@ -9,6 +9,32 @@ use msgs::Time;
 use operator_node::{DropReason, Output, Source, Start, TrajectoryError, TrajectoryOutcome};
 use proptest::prelude::*;
 
+/// Every publication is of a revision saved just before (durable before seen),
+/// and nothing is saved twice.
+fn assert_saved_before_published(d: &Driver) {
+    let mut saved = None;
+    for (_, out) in &d.outputs {
+        match out {
+            Output::SaveModel(m) => {
+                assert_ne!(
+                    saved,
+                    Some(m.revision),
+                    "revision {} saved twice",
+                    m.revision
+                );
+                saved = Some(m.revision);
+            }
+            Output::PublishModel(m) => assert_eq!(
+                saved,
+                Some(m.revision),
+                "revision {} published before it was saved",
+                m.revision
+            ),
+            _ => {}
+        }
+    }
+}
+
 /// The model after one recorded pass of the motion at these sensor times.
 fn learn_stream(times: &[i64]) -> (Model, u64) {
     let mut d = Driver::new(settings(|c| c.segmentation_enabled = false));
@@ -138,7 +164,7 @@ fn publishes_rate_limited_while_recording_always_at_the_end_never_idle() {
             during + 1,
             "rate {rate} Hz, at the end"
         );
-        assert_eq!(d.count(is_save), 1);
+        assert_saved_before_published(&d);
         // Idle again, then silence even with the timer running.
         feed(&mut d, 26 * SEC, 10, true);
         d.advance_to(60 * SEC);
@@ -176,7 +202,7 @@ fn segments_by_motion_until_the_gate_is_used() {
     // The 2 s reach less its slow ends (below 0.1 rad/s), plus the pre-roll (0.3 s)
     // and the rest at the end (0.5 s): about 2.57 s.
     assert!((240..=270).contains(&demo.samples), "{demo:?}");
-    assert_eq!(d.count(is_save), 1);
+    assert_saved_before_published(&d);
     assert!(d.count(is_publish) >= 2);
     assert!(!d.session.in_demonstration());
 
