@@ -1,0 +1,99 @@
+"""`python -m scenario {demo,evaluate,faults,report,diagnose-goals}` — the DDS ones
+run inside tests/isolated.sh.
+
+    PYTHONPATH=tests:launch_scripts tests/isolated.sh .venv/bin/python -m scenario demo
+    python -m scenario report out/demo          # (re)build a report; no DDS needed
+
+The shell wrappers `launch_scripts/{demo,evaluate,faults}.sh` set everything up and
+call this.
+"""
+
+import argparse
+import json
+import socket
+import sys
+
+from . import suites
+
+
+def only_loopback():
+    """True inside a private network namespace that holds only `lo`."""
+    return [name for _, name in socket.if_nameindex()] == ["lo"]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m scenario", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="cmd", required=True)
+
+    def common(p, out, domain):
+        p.add_argument("--out", default=out, help=f"run directory (default {out})")
+        p.add_argument("--seed", type=int, default=1, help="seed of demonstrations and trials")
+        p.add_argument("--domain", type=int, default=domain, help="DDS domain id")
+        p.add_argument("--profile", choices=["release", "debug"],
+                       help="which build of the nodes (default: release if built)")
+        p.add_argument("--learn", choices=["stream", "topic"], default="stream",
+                       help="demonstrations kinesthetic (stream) or as JointTrajectory (topic)")
+        p.add_argument("--quiet", action="store_true")
+        p.add_argument("--allow-network", action="store_true",
+                       help="run even outside a private network namespace (don't)")
+
+    p = sub.add_parser("demo", help="the whole story once")
+    common(p, "out/demo", 42)
+    p.add_argument("--goal", choices=["inferred", "explicit"], default="explicit",
+                   help="the remote is told the receptacle (default), or infers it")
+    p = sub.add_parser("evaluate", help="Table I through the nodes")
+    common(p, "out/evaluate", 43)
+    p.add_argument("--trials", type=int, default=10, help="reproductions per receptacle")
+    p.add_argument("--goal", choices=["inferred", "explicit"], default="inferred",
+                   help="remote infers the goal, or is told it on /remote/goal")
+    p.add_argument("--phases", type=float, nargs=2, default=(0.2, 0.8), metavar=("LO", "HI"),
+                   help="range of the drop phase along the reach")
+    p.add_argument("--operator-param", action="append", default=[], metavar="NAME:=VALUE",
+                   help="override an operator_node parameter (diagnostics, e.g. lambda:=0.05)")
+    p = sub.add_parser("faults", help="the fault-injection suite")
+    common(p, "out/faults", 44)
+    p.add_argument("--drops", type=int, default=30, help="link drops at random phases")
+    p = sub.add_parser("report", help="rebuild the report of a recorded run")
+    p.add_argument("run_dir")
+    p = sub.add_parser("diagnose-goals", help="offline: how early can the goal be told")
+    p.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args(argv)
+
+    if args.cmd == "diagnose-goals":
+        from . import diagnose
+        diagnose.main(seed=args.seed)
+        return 0
+
+    if args.cmd == "report":
+        s = suites.build_report(args.run_dir)
+        suites.print_table(s)
+        print(f"report: {args.run_dir}/report.md")
+        return 0
+    if not only_loopback() and not args.allow_network:
+        print("scenario: refusing to run DDS outside a private network namespace; start "
+              "it through tests/isolated.sh (or the launch_scripts/*.sh wrappers)",
+              file=sys.stderr)
+        return 97
+    command = " ".join(["launch_scripts/" + {"demo": "demo.sh", "evaluate": "evaluate.sh",
+                                             "faults": "faults.sh"}[args.cmd]] + sys.argv[2:])
+    kw = dict(seed=args.seed, domain_id=args.domain, profile=args.profile,
+              learn_mode=args.learn, command=command, quiet=args.quiet)
+    if args.cmd == "demo":
+        s = suites.demo(args.out, goal=args.goal, **kw)
+    elif args.cmd == "evaluate":
+        ops = dict(a.split(":=", 1) for a in args.operator_param)
+        s = suites.evaluate(args.out, trials=args.trials, goal=args.goal,
+                            phases=tuple(args.phases), operator_params=ops or None, **kw)
+    else:
+        s = suites.faults(args.out, drops=args.drops, **kw)
+    suites.print_table(s)
+    for text, ok in s.get("checks", []):
+        print(f"{'PASS' if ok else 'FAIL'}: {text}")
+    print(f"report: {args.out}/report.md (and report.json, fig_*.svg)")
+    print(json.dumps({"successes": s.get("successes"), "trials": s.get("trials")}))
+    return 0 if all(ok for _, ok in s.get("checks", [])) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
