@@ -5,6 +5,10 @@
 # Report: RMSE of the end points (cm) against the mean demonstrated end point,
 # the demonstrations' spread, successes within 1 cm; in out/evaluate/.
 #
-#   launch_scripts/evaluate.sh [--trials N] [--seed N] [--out DIR]
+# As in the paper (Sec. VI-A: "for each target receptacle, we sample 10 motions"),
+# the remote is told the target receptacle; --goal inferred makes it infer the goal
+# from its own motion instead.
+#
+#   launch_scripts/evaluate.sh [--trials N] [--seed N] [--out DIR] [--goal explicit|inferred]
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 run_scenario evaluate "$@"

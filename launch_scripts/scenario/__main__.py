@@ -45,8 +45,10 @@ def main(argv=None):
     p = sub.add_parser("evaluate", help="Table I through the nodes")
     common(p, "out/evaluate", 43)
     p.add_argument("--trials", type=int, default=10, help="reproductions per receptacle")
-    p.add_argument("--goal", choices=["inferred", "explicit"], default="inferred",
-                   help="remote infers the goal, or is told it on /remote/goal")
+    p.add_argument("--goal", choices=["inferred", "explicit"], default="explicit",
+                   help="the remote is told the target receptacle on /remote/goal (default: "
+                        "the paper's protocol, 10 motions sampled *for each target receptacle*), "
+                        "or infers it from its own motion (harder: see launch_scripts/README.md)")
     p.add_argument("--phases", type=float, nargs=2, default=(0.2, 0.8), metavar=("LO", "HI"),
                    help="range of the drop phase along the reach")
     p.add_argument("--operator-param", action="append", default=[], metavar="NAME:=VALUE",
