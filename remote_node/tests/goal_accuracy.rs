@@ -1,0 +1,198 @@
+//! Goal inference against the phase of the reach at which the link drops, on
+//! virtual time (ignored: it needs data made by `tests/data/make_goal_eval.py`):
+//!
+//! ```sh
+//! PYTHONPATH=tests .venv/bin/python remote_node/tests/data/make_goal_eval.py /tmp/goaleval
+//! GOAL_EVAL_DIR=/tmp/goaleval SITUATION_WINDOWS=0.25,1 \
+//!   cargo test -p remote_node --test goal_accuracy -- --ignored --nocapture
+//! ```
+//!
+//! For every new demonstration (8 per receptacle) and every drop phase, the
+//! operator replays the demonstration through the controller (heartbeat, teleop
+//! commands, the simulated right arm following) and the heartbeat stops at that
+//! fraction of the reach; for every model seed, the goal inferred at the switch
+//! to autonomous (`autonomy::infer_goal` on the situation window of the arm's
+//! record, as `Plan::new` does) is right when its end state's mean is nearest to
+//! the demonstration's receptacle. One table per situation window (s; default
+//! the node's 0.25).
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use baxter::{tip_position, Arm, NEUTRAL};
+use common::*;
+use hsmm::Model;
+use remote_node::autonomy::infer_goal;
+use remote_node::{Mode, Nanos, RemoteParams};
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+struct NewDemos {
+    dt: f64,
+    seeds: Vec<u64>,
+    receptacles: BTreeMap<String, NewReceptacle>,
+}
+
+#[derive(Deserialize)]
+struct NewReceptacle {
+    mean_end_point_left: [f64; 3],
+    demonstrations: Vec<Vec<[f64; 7]>>,
+}
+
+const PHASES: [f64; 7] = [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8];
+
+/// The right arm's positions, one every control period of 10 ms, from the start
+/// to the tick that switches out of teleop, when the operator replays `demo` and
+/// the heartbeat stops at `fraction` of the reach. (Teleop does not use the model,
+/// so the controller runs without one and goes to hold at the switch; the goal is
+/// then inferred from the windows of this record exactly as at the switch.)
+fn arm_record(params: &RemoteParams, demo: &[[f64; 7]], dt: f64, fraction: f64) -> Vec<Vec<f64>> {
+    let moving: Vec<usize> = (1..demo.len())
+        .filter(|&i| (0..7).any(|j| (demo[i][j] - demo[i - 1][j]).abs() > 1e-9))
+        .collect();
+    let (first, last) = (moving[0], *moving.last().unwrap());
+    let stop_index = first + ((last - first) as f64 * fraction) as usize;
+    let t0: Nanos = 1_000 * MS;
+    let start_play = t0 + 500 * MS;
+    let dt_demo = (dt * 1e9) as Nanos;
+    let stop_at = start_play + stop_index as Nanos * dt_demo;
+    let mut c = controller(params, t0);
+    let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
+    let mut trace = Trace::default();
+    let mut record = Vec::new();
+    let mut t = t0;
+    while t < stop_at + 2_000 * MS {
+        if t < stop_at && t.is_multiple_of(50 * MS) {
+            c.handle_heartbeat(t);
+        }
+        if t >= start_play && t < stop_at {
+            let i = ((t - start_play) / dt_demo) as usize;
+            let v: Vec<f64> = if i > 0 {
+                (0..7).map(|j| (demo[i][j] - demo[i - 1][j]) / dt).collect()
+            } else {
+                vec![0.0; 7]
+            };
+            c.handle_teleop_command(t, &joint_state(&left_names(), &demo[i], &v))
+                .unwrap();
+        }
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        record.push(arm.q.to_vec());
+        if let Some(cmd) = poll(&mut c, t, &mut trace) {
+            arm.held = Some(cmd);
+        }
+        if t > stop_at && c.mode() != Mode::Teleop {
+            return record;
+        }
+        t += 10 * MS;
+    }
+    panic!("no switch out of teleop");
+}
+
+/// The last `span` seconds of `record` (one sample every `dt`), as the
+/// controller's history resamples it.
+fn last(record: &[Vec<f64>], span: f64, dt: f64) -> Vec<Vec<f64>> {
+    if span <= 0.0 {
+        return Vec::new();
+    }
+    let n = ((span / dt + 1e-9).floor() as usize + 1).min(record.len());
+    record[record.len() - n..].to_vec()
+}
+
+#[test]
+#[ignore = "needs GOAL_EVAL_DIR (tests/data/make_goal_eval.py); minutes"]
+fn goal_accuracy_against_drop_phase() {
+    let dir = PathBuf::from(std::env::var("GOAL_EVAL_DIR").expect("GOAL_EVAL_DIR"));
+    let params = RemoteParams::default();
+    let windows: Vec<f64> = std::env::var("SITUATION_WINDOWS")
+        .unwrap_or_else(|_| params.situation_window.to_string())
+        .split(',')
+        .map(|w| {
+            w.trim()
+                .parse()
+                .expect("SITUATION_WINDOWS: seconds, comma separated")
+        })
+        .collect();
+    let new: NewDemos =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("new.json")).unwrap()).unwrap();
+    let settings = params.validate().unwrap();
+    // records[receptacle][demo][phase]
+    let records: BTreeMap<&String, Vec<Vec<Vec<Vec<f64>>>>> = new
+        .receptacles
+        .iter()
+        .map(|(name, rec)| {
+            let per_demo = rec
+                .demonstrations
+                .iter()
+                .map(|demo| {
+                    PHASES
+                        .iter()
+                        .map(|&p| arm_record(&params, demo, new.dt, p))
+                        .collect()
+                })
+                .collect();
+            (name, per_demo)
+        })
+        .collect();
+    let models: Vec<(u64, remote_node::PreparedModel, Model)> = new
+        .seeds
+        .iter()
+        .map(|&seed| {
+            let json = std::fs::read_to_string(dir.join(format!("model_seed{seed}.json"))).unwrap();
+            let model = Model::from_json(&json).unwrap();
+            let prepared = remote_node::model_cache::prepare(model.clone(), &settings).unwrap();
+            (seed, prepared, model)
+        })
+        .collect();
+    for &window in &windows {
+        println!("situation_window {window} s: goal right / new demonstrations, by drop phase");
+        print!("| model seed |");
+        PHASES.iter().for_each(|p| print!(" {:.0} % |", p * 100.0));
+        println!();
+        let mut sums = vec![0; PHASES.len()];
+        let mut all = 0;
+        for (seed, prepared, model) in &models {
+            let receptacle_of = |g: usize| {
+                let mu: [f64; 7] = model.means[g].as_slice().try_into().unwrap();
+                let p = tip_position(Arm::Left, &mu);
+                new.receptacles
+                    .iter()
+                    .min_by(|a, b| {
+                        let d = |r: &NewReceptacle| {
+                            (p - nalgebra::Point3::from(r.mean_end_point_left)).norm()
+                        };
+                        d(a.1).partial_cmp(&d(b.1)).unwrap()
+                    })
+                    .unwrap()
+                    .0
+                    .clone()
+            };
+            let dt = prepared.model.dt;
+            let mut right = vec![0; PHASES.len()];
+            let mut total = 0;
+            for (name, per_demo) in &records {
+                for per_phase in per_demo {
+                    total += 1;
+                    for (k, record) in per_phase.iter().enumerate() {
+                        let (_, goal) = infer_goal(prepared, &last(record, window, dt)).unwrap();
+                        if goal.is_some_and(|g| receptacle_of(g.state) == **name) {
+                            right[k] += 1;
+                        }
+                    }
+                }
+            }
+            print!("| {seed} |");
+            for (k, r) in right.iter().enumerate() {
+                print!(" {r}/{total} |");
+                sums[k] += r;
+            }
+            all += total;
+            println!();
+        }
+        print!("| all |");
+        sums.iter().for_each(|r| print!(" {r}/{all} |"));
+        println!();
+    }
+}
