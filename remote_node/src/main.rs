@@ -77,7 +77,6 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
     let cli = Cli::parse_from(own);
-    quiet_dds_logs(ros.log_level.as_deref());
     rosnode::init_tracing(ros.log_level.as_deref());
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
     let (params, settings) = parameters(&cli, &ros, &node_name)?;
@@ -110,22 +109,6 @@ fn run() -> Result<()> {
     drop(node);
     drop(context);
     result
-}
-
-/// Without `RUST_LOG`, RustDDS and ros2-client log every discovery event at
-/// info; keep them to warnings unless `RUST_LOG` asks for more.
-fn quiet_dds_logs(level: Option<&str>) {
-    if std::env::var_os("RUST_LOG").is_some() {
-        return;
-    }
-    let level = match level.map(str::to_ascii_lowercase).as_deref() {
-        Some("debug") => "debug",
-        Some("warn") => "warn",
-        Some("error") | Some("fatal") => "error",
-        _ => "info",
-    };
-    // Start-up runs on one thread: nothing else reads the environment yet.
-    std::env::set_var("RUST_LOG", format!("{level},rustdds=warn,ros2_client=warn"));
 }
 
 /// Files, `-p` overrides, clap flags (strongest), remapping: one `Settings`.
