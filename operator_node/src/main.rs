@@ -12,6 +12,7 @@
 //! ```
 //! Every failure to start is one line on stderr, `operator_node: error: …`, exit 1.
 
+use rosnode::topics::{non_blocking, publisher, subscription};
 use std::path::{Path, PathBuf};
 use std::pin::pin;
 use std::time::{Duration, Instant};
@@ -20,12 +21,11 @@ use anyhow::{anyhow, Context as _, Result};
 use clap::Parser;
 use futures::StreamExt;
 use msgs::qos;
-use msgs::{Bool, Header, HsmmModel, JointState, JointTrajectory, RosMessage, Time};
+use msgs::{Bool, Header, HsmmModel, JointState, JointTrajectory, Time};
 use operator_node::persist::{self, Decision};
 use operator_node::{trajectory, Config, OperatorSession, Output, Settings, Start};
 use rand::SeedableRng;
-use ros2_client::qos::{QosProfile, WhenFull};
-use ros2_client::{Name, Node, NodeName, NodeOptions, Publisher, WriteError};
+use ros2_client::{Node, NodeName, NodeOptions, Publisher, WriteError};
 use rosnode::{Parameters, RosArgs};
 use serde_yaml_ng::Value;
 use tracing::{debug, error, info, warn};
@@ -73,11 +73,7 @@ struct Cli {
 const NODE_NAME: &str = "operator_node";
 
 fn main() {
-    if let Err(e) = run() {
-        let text = format!("{e:#}").replace('\n', " ");
-        eprintln!("operator_node: error: {text}");
-        std::process::exit(1);
-    }
+    rosnode::exit_on_error(NODE_NAME, run());
 }
 
 fn run() -> Result<()> {
@@ -221,44 +217,6 @@ fn start_from_file(path: &Path, settings: &Settings) -> Result<Start> {
             Start::Fresh { model_id }
         }
     })
-}
-
-/// Reliable writers that never block the loop: a full send window is an error
-/// (`WouldBlock`) at once, not a 100 ms wait.
-fn non_blocking(profile: QosProfile) -> QosProfile {
-    profile.reliability_reliable(WhenFull::Fail)
-}
-
-fn publisher<M: RosMessage + serde::Serialize>(
-    node: &mut Node,
-    topic: &str,
-    profile: QosProfile,
-) -> Result<Publisher<M>> {
-    let t = node
-        .create_topic(
-            &Name::parse(topic).map_err(|e| anyhow!("topic {topic}: {e:?}"))?,
-            M::type_name(),
-            &profile,
-        )
-        .with_context(|| format!("topic {topic}"))?;
-    node.create_publisher::<M>(&t, Some(profile))
-        .with_context(|| format!("publisher of {topic}"))
-}
-
-fn subscription<M: RosMessage + serde::de::DeserializeOwned + 'static>(
-    node: &mut Node,
-    topic: &str,
-    profile: QosProfile,
-) -> Result<ros2_client::Subscription<M>> {
-    let t = node
-        .create_topic(
-            &Name::parse(topic).map_err(|e| anyhow!("topic {topic}: {e:?}"))?,
-            M::type_name(),
-            &profile,
-        )
-        .with_context(|| format!("topic {topic}"))?;
-    node.create_subscription::<M>(&t, Some(profile))
-        .with_context(|| format!("subscription to {topic}"))
 }
 
 /// How long a model message that could not be sent waits before the next try.

@@ -1,54 +1,20 @@
 //! The DDS side of the binary: subscriptions and publishers, and the one loop
 //! that feeds the controller and sends what it says.
 
+use rosnode::topics::{non_blocking, publisher, subscription};
 use std::pin::pin;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context as _, Result};
+use anyhow::Result;
 use futures::StreamExt;
-use msgs::{
-    qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, RosMessage, Time,
-};
+use msgs::{qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, Time};
 use remote_node::model_cache::prepare;
 use remote_node::{
     Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
     RemoteParams, Settings,
 };
-use ros2_client::qos::{QosProfile, WhenFull};
-use ros2_client::{Name, Node, Publisher, Subscription, WriteError};
+use ros2_client::{Node, Publisher, WriteError};
 use tracing::{debug, info, warn};
-
-/// Reliable writers that never block the loop: a full send window drops the
-/// message at once (the next tick sends a newer one) instead of waiting 100 ms.
-fn non_blocking(profile: QosProfile) -> QosProfile {
-    profile.reliability_reliable(WhenFull::Fail)
-}
-
-fn publisher<M: RosMessage + serde::Serialize>(
-    node: &mut Node,
-    name: &str,
-    profile: QosProfile,
-) -> Result<Publisher<M>> {
-    let parsed = Name::parse(name).map_err(|e| anyhow!("topic {name}: {e:?}"))?;
-    let t = node
-        .create_topic(&parsed, M::type_name(), &profile)
-        .with_context(|| format!("topic {name}"))?;
-    node.create_publisher::<M>(&t, Some(profile))
-        .with_context(|| format!("publisher of {name}"))
-}
-
-fn subscription<M: RosMessage + serde::de::DeserializeOwned + 'static>(
-    node: &mut Node,
-    name: &str,
-    profile: QosProfile,
-) -> Result<Subscription<M>> {
-    let parsed = Name::parse(name).map_err(|e| anyhow!("topic {name}: {e:?}"))?;
-    let t = node
-        .create_topic(&parsed, M::type_name(), &profile)
-        .with_context(|| format!("topic {name}"))?;
-    node.create_subscription::<M>(&t, Some(profile))
-        .with_context(|| format!("subscription to {name}"))
-}
 
 /// Counts for the last log line.
 #[derive(Debug, Default)]

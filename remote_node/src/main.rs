@@ -67,11 +67,7 @@ fn parse_enum<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, String> {
 const NODE_NAME: &str = "remote_node";
 
 fn main() {
-    if let Err(e) = run() {
-        let text = format!("{e:#}").replace('\n', " ");
-        eprintln!("remote_node: error: {text}");
-        std::process::exit(1);
-    }
+    rosnode::exit_on_error(NODE_NAME, run());
 }
 
 fn run() -> Result<()> {

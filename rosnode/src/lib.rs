@@ -6,16 +6,29 @@
 //! - [`params`]: ROS 2 parameter files (`node: ros__parameters: {...}`) merged with
 //!   `-p` overrides and command-line flags, deserialised into a typed settings struct
 //!   with errors that name the key.
+//! - [`topics`]: publishers and subscriptions of typed messages, errors naming the
+//!   topic, non-blocking reliable writers.
 //! - [`shutdown_signal`], [`init_tracing`]: the rest of a node's start-up;
 //!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
 //!   in one place.
 
 pub mod args;
 pub mod params;
+pub mod topics;
 
 pub use args::{split_args, ArgsError, RosArgs};
 pub use msgs::context::{domain_id_from_env, parse_domain_id, DomainIdError};
 pub use params::{ParamError, Parameters};
+
+/// Ends a node's `main`: on an error, one line `<node>: error: <what>` (the whole
+/// cause chain, `{:#}`) on standard error and exit status 1.
+pub fn exit_on_error<E: std::fmt::Display>(node: &str, result: Result<(), E>) {
+    if let Err(e) = result {
+        let text = format!("{e:#}").replace('\n', " ");
+        eprintln!("{node}: error: {text}");
+        std::process::exit(1);
+    }
+}
 
 /// Resolves when the process gets Ctrl-C (SIGINT) or SIGTERM.
 pub async fn shutdown_signal() {
