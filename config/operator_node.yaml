@@ -10,13 +10,27 @@ operator_node:
     # The model's sampling period (s); joint states are resampled onto it.
     dt: 0.01
     # DP-means distance threshold lambda (rad, Euclidean over the joints) and
-    # covariance regulariser gamma (rad^2), Algorithm 1 of the paper. lambda sets the
-    # precision of the end states: on the six hot-stab demonstrations 0.1 gives about
-    # 13 states (the paper has 14) but end-state means up to 2.6 cm short of the
-    # receptacle (the end state absorbs the slow end of the reach); 0.04 gives about
-    # 38 states and at most 0.77 cm (worst of seeds 1-10, remote_node/README.md).
-    lambda: 0.04
+    # covariance regulariser gamma (rad^2), Algorithm 1 of the paper. With rest-aware
+    # learning (below) lambda only sets how coarse the start and the motion are;
+    # 0.2 lets demonstrations of the same goal share their states (README: "Compact
+    # models", measured on two skills).
+    lambda: 0.2
     gamma: 1.0e-4
+    # Rest-aware learning (hsmm::rest): each sample is labelled start / motion / rest
+    # from the arm's filtered joint speed and only joins states of its own kind, so
+    # an end state is the pose the arm rested in, not a blend with the approach.
+    # rest.lambda is the finer threshold among rests (the goals): below the ~0.17 rad
+    # between the hot-stab receptacles' end poses, above most of the spread of one
+    # receptacle's. enabled: false gives Algorithm 1 exactly.
+    rest:
+      enabled: true
+      lambda: 0.14
+      enter_speed: 0.03     # rad/s: comes to rest below this ...
+      leave_speed: 0.06     # ... leaves rest above this (hysteresis)
+      time_constant: 0.05   # s: low-pass filter of the speed
+    # Cap on the number of states (the remote refuses larger models); at the cap a
+    # sample joins its nearest state, with a warning.
+    max_states: 512
     # Where the model is saved (atomically, after every demonstration and on
     # shutdown) and resumed from on start. "~/" is the home directory.
     model_file: "~/.ros/operator_node/model.json"

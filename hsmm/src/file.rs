@@ -15,14 +15,18 @@
 //! ```
 //! The last five keys are the learning statistics; they are written by the learner
 //! and needed to resume learning, and may be absent (all five together) in a model
-//! meant only for sampling. Reading a file always validates the model: a file that
+//! meant only for sampling. A model learned with the rest-aware extension
+//! ([`crate::rest`]) also has `"rest": {"lambda", "enter_speed", "leave_speed",
+//! "time_constant"}` and `"state_kinds": [K of "start" | "motion" | "rest"]`
+//! (together, and only with the statistics). Reading a file always validates the model: a file that
 //! parses but describes an invalid model is an error naming the field and state.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
-use crate::model::{LearningStatistics, Model};
+use crate::model::{LearningStatistics, Model, RestStatistics};
+use crate::rest::{RestParams, StateKind};
 
 /// The value of the `format` key.
 pub const FORMAT: &str = "hsmm-model/1";
@@ -59,6 +63,10 @@ pub struct ModelFile {
     duration_m2: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     end_counts: Option<Vec<u64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rest: Option<RestParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    state_kinds: Option<Vec<StateKind>>,
 }
 
 /// Why a JSON document is not a model.
@@ -116,6 +124,14 @@ impl TryFrom<ModelFile> for Model {
             .map_err(|e| e.to_string())?;
         let transitions =
             matrix("transitions", None, &f.transitions, k).map_err(|e| e.to_string())?;
+        let rest = match (f.rest, f.state_kinds) {
+            (None, None) => None,
+            (Some(params), Some(kinds)) => Some(RestStatistics { params, kinds }),
+            _ => return Err("rest and state_kinds must be given together or not at all".into()),
+        };
+        if rest.is_some() && f.state_counts.is_none() {
+            return Err("rest and state_kinds are learning statistics: they need state_counts, start_counts, transition_counts, duration_m2 and end_counts".into());
+        }
         let statistics = match (
             f.state_counts,
             f.start_counts,
@@ -136,6 +152,7 @@ impl TryFrom<ModelFile> for Model {
                 transition_counts,
                 duration_m2,
                 end_counts,
+                rest,
             }),
             _ => {
                 return Err("state_counts, start_counts, transition_counts, duration_m2 and end_counts must be given all together or not at all".into())
@@ -197,7 +214,12 @@ impl From<Model> for ModelFile {
             start_counts: stats.as_ref().map(|s| s.start_counts.clone()),
             transition_counts: stats.as_ref().map(|s| s.transition_counts.clone()),
             duration_m2: stats.as_ref().map(|s| s.duration_m2.clone()),
-            end_counts: stats.map(|s| s.end_counts),
+            end_counts: stats.as_ref().map(|s| s.end_counts.clone()),
+            rest: stats
+                .as_ref()
+                .and_then(|s| s.rest.as_ref())
+                .map(|r| r.params),
+            state_kinds: stats.and_then(|s| s.rest).map(|r| r.kinds),
         }
     }
 }

@@ -9,13 +9,17 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::LearnError;
-use crate::model::{LearningStatistics, Model};
+use crate::model::{LearningStatistics, Model, RestStatistics, MAX_STATES};
+use crate::rest::{RestDetector, RestParams, StateKind};
 
-/// `⟨λ, γ⟩`, checked once: both finite and positive.
+/// `⟨λ, γ⟩`, checked once: both finite and positive; optionally the rest-aware
+/// extension ([`crate::rest`]) and a cap on `K`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LearnerParams {
     lambda: f64,
     gamma: f64,
+    rest: Option<RestParams>,
+    max_states: usize,
 }
 
 impl LearnerParams {
@@ -27,7 +31,43 @@ impl LearnerParams {
                 return Err(LearnError::BadParameter { name, value });
             }
         }
-        Ok(Self { lambda, gamma })
+        Ok(Self {
+            lambda,
+            gamma,
+            rest: None,
+            max_states: MAX_STATES,
+        })
+    }
+
+    /// Learns with the rest-aware extension ([`crate::rest`]); without it the
+    /// learner is Algorithm 1 exactly.
+    pub fn with_rest(mut self, rest: RestParams) -> Self {
+        self.rest = Some(rest);
+        self
+    }
+
+    /// Caps `K`: once the learner has `max_states` states, a sample that would open
+    /// a new one is assigned to the nearest state instead (see
+    /// [`Assignment::capped`]). At least 1, at most [`MAX_STATES`].
+    pub fn with_max_states(mut self, max_states: usize) -> Result<Self, LearnError> {
+        if !(1..=MAX_STATES).contains(&max_states) {
+            return Err(LearnError::BadParameter {
+                name: "max_states",
+                value: max_states as f64,
+            });
+        }
+        self.max_states = max_states;
+        Ok(self)
+    }
+
+    /// The rest-aware extension's parameters, if it is on.
+    pub fn rest(&self) -> Option<RestParams> {
+        self.rest
+    }
+
+    /// The cap on `K`.
+    pub fn max_states(&self) -> usize {
+        self.max_states
     }
 
     /// `λ`.
@@ -58,6 +98,9 @@ struct State {
     duration_m2: f64,
     /// `e_i`: demonstrations that ended here.
     ends: u64,
+    /// What the arm was doing when the state was opened (always `Motion` without
+    /// the rest-aware extension).
+    kind: StateKind,
 }
 
 /// The run in progress within the current demonstration.
@@ -74,6 +117,11 @@ pub struct Assignment {
     pub state: usize,
     /// Whether that state was created for this sample.
     pub created: bool,
+    /// The sample was farther than the threshold from every state, but `K` had
+    /// reached its cap, so it went to the nearest state instead.
+    pub capped: bool,
+    /// The sample's kind ([`crate::rest`]; `Motion` without the extension).
+    pub kind: StateKind,
 }
 
 /// The online learner (Algorithm 1).
@@ -104,6 +152,8 @@ pub struct OnlineLearner {
     demonstration: Option<Option<Run>>,
     /// Scratch for `ξ_t − μ`, so that `observe` does not allocate.
     scratch: Vec<f64>,
+    /// Labels samples when the rest-aware extension is on.
+    rest: Option<RestDetector>,
 }
 
 impl OnlineLearner {
@@ -132,15 +182,32 @@ impl OnlineLearner {
             transition_counts: Vec::new(),
             demonstration: None,
             scratch: vec![0.0; d],
+            rest: params.rest.map(|r| RestDetector::new(r, dt, d)),
         })
     }
 
-    /// Continues learning from a saved model (its `λ`, `γ`, `dt`, revision and id).
-    /// The model must be valid and carry its learning statistics.
+    /// Continues learning from a saved model (its `λ`, `γ`, rest parameters, `dt`,
+    /// revision and id). The model must be valid and carry its learning statistics.
     pub fn from_model(model: &Model) -> Result<Self, LearnError> {
+        Self::from_model_capped(model, MAX_STATES)
+    }
+
+    /// [`OnlineLearner::from_model`] with a cap on `K` (see
+    /// [`LearnerParams::with_max_states`]); a model already above the cap is an error.
+    pub fn from_model_capped(model: &Model, max_states: usize) -> Result<Self, LearnError> {
         model.validate()?;
         let stats = model.statistics.as_ref().ok_or(LearnError::NoStatistics)?;
-        let params = LearnerParams::new(model.lambda, model.gamma)?;
+        let mut params =
+            LearnerParams::new(model.lambda, model.gamma)?.with_max_states(max_states)?;
+        if model.state_count() > max_states {
+            return Err(LearnError::BadParameter {
+                name: "max_states (below the saved model's state count)",
+                value: max_states as f64,
+            });
+        }
+        if let Some(rest) = &stats.rest {
+            params = params.with_rest(rest.params);
+        }
         let mut learner = Self::new(params, model.dimension_names.clone(), model.dt)?;
         learner.model_id = model.model_id.clone();
         learner.revision = model.revision;
@@ -155,6 +222,10 @@ impl OnlineLearner {
                 duration_mean: model.duration_means[i],
                 duration_m2: stats.duration_m2[i],
                 ends: stats.end_counts[i],
+                kind: stats
+                    .rest
+                    .as_ref()
+                    .map_or(StateKind::Motion, |r| r.kinds[i]),
             })
             .collect();
         Ok(learner)
@@ -200,6 +271,9 @@ impl OnlineLearner {
     pub fn begin_demonstration(&mut self) {
         self.end_demonstration();
         self.demonstration = Some(None);
+        if let Some(rest) = &mut self.rest {
+            rest.begin();
+        }
     }
 
     /// Learns from one sample `ξ_t` (steps 1 and 2 of the notes). A sample of the
@@ -265,17 +339,22 @@ impl OnlineLearner {
         let k = self.states.len();
         let n_total: u64 = self.states.iter().map(|s| s.count).sum();
         let s_total: u64 = self.states.iter().map(|s| s.starts).sum();
+        // Each row total once: O(K²) for the whole matrix, not O(K³).
+        let row_totals: Vec<u64> = self
+            .transition_counts
+            .iter()
+            .map(|row| row.iter().sum())
+            .collect();
         let transitions = DMatrix::from_fn(k, k, |i, j| {
-            let row_total: u64 = self.transition_counts[i].iter().sum();
-            if row_total == 0 {
+            if row_totals[i] == 0 {
                 0.0
             } else {
-                self.transition_counts[i][j] as f64 / row_total as f64
+                self.transition_counts[i][j] as f64 / row_totals[i] as f64
             }
         });
         let end_probabilities = (0..k)
             .map(|i| {
-                let out: u64 = self.transition_counts[i].iter().sum();
+                let out = row_totals[i];
                 if out == 0 {
                     1.0
                 } else {
@@ -324,6 +403,10 @@ impl OnlineLearner {
                 transition_counts: self.transition_counts.clone(),
                 duration_m2: self.states.iter().map(|s| s.duration_m2).collect(),
                 end_counts: self.states.iter().map(|s| s.ends).collect(),
+                rest: self.params.rest.map(|params| RestStatistics {
+                    params,
+                    kinds: self.states.iter().map(|s| s.kind).collect(),
+                }),
             }),
         })
     }
@@ -346,11 +429,63 @@ impl OnlineLearner {
     }
 
     /// Step 1: DP-means assignment and the MAP update of the assigned Gaussian.
+    /// With the rest-aware extension, only states of the sample's own kind are
+    /// candidates, and rest states use `λ_rest` ([`crate::rest`]).
     fn assign(&mut self, x: &[f64]) -> Assignment {
-        // argmin_i ‖ξ − μ_i‖₂, lowest index on ties (strict `<`). Squared distances
-        // order the same way; λ is compared against the plain norm.
+        let (kind, lambda) = match &mut self.rest {
+            None => (StateKind::Motion, self.params.lambda),
+            Some(detector) => {
+                let kind = detector.label(x);
+                let lambda = match kind {
+                    StateKind::Rest => detector.params().lambda,
+                    StateKind::Start | StateKind::Motion => self.params.lambda,
+                };
+                (kind, lambda)
+            }
+        };
+        let best = self.nearest(x, Some(kind));
+        if let Some((q, d2)) = best {
+            if d2.sqrt() <= lambda {
+                self.update_state(q, x);
+                return Assignment {
+                    state: q,
+                    created: false,
+                    capped: false,
+                    kind,
+                };
+            }
+        }
+        if self.states.len() >= self.params.max_states {
+            // At the cap: the nearest state of the same kind, or of any kind.
+            let (q, _) = best
+                .or_else(|| self.nearest(x, None))
+                .expect("a capped learner has states");
+            self.update_state(q, x);
+            return Assignment {
+                state: q,
+                created: false,
+                capped: true,
+                kind,
+            };
+        }
+        self.create_state(x, kind);
+        Assignment {
+            state: self.states.len() - 1,
+            created: true,
+            capped: false,
+            kind,
+        }
+    }
+
+    /// `argmin_i ‖ξ − μ_i‖²` over the states of `kind` (all states for `None`),
+    /// lowest index on ties (strict `<`). Squared distances order the same way; λ
+    /// is compared against the plain norm.
+    fn nearest(&self, x: &[f64], kind: Option<StateKind>) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
         for (i, s) in self.states.iter().enumerate() {
+            if kind.is_some_and(|k| k != s.kind) {
+                continue;
+            }
             let d2: f64 = s
                 .mean
                 .iter()
@@ -361,26 +496,11 @@ impl OnlineLearner {
                 best = Some((i, d2));
             }
         }
-        match best {
-            Some((q, d2)) if d2.sqrt() <= self.params.lambda => {
-                self.update_state(q, x);
-                Assignment {
-                    state: q,
-                    created: false,
-                }
-            }
-            _ => {
-                self.create_state(x);
-                Assignment {
-                    state: self.states.len() - 1,
-                    created: true,
-                }
-            }
-        }
+        best
     }
 
     /// `n = 1, μ = ξ, Σ = γI`, and a new row and column of transition counts.
-    fn create_state(&mut self, x: &[f64]) {
+    fn create_state(&mut self, x: &[f64], kind: StateKind) {
         let d = x.len();
         self.states.push(State {
             count: 1,
@@ -391,6 +511,7 @@ impl OnlineLearner {
             duration_mean: 0.0,
             duration_m2: 0.0,
             ends: 0,
+            kind,
         });
         for row in &mut self.transition_counts {
             row.push(0);

@@ -11,6 +11,10 @@
 //! - [`file`]: the model's JSON format.
 //! - [`learner`]: Algorithm 1, the online learner (DP-means + MAP updates,
 //!   transition, start and duration statistics).
+//! - [`rest`]: the rest-aware extension of the learner (start / motion / rest
+//!   states, from the arm's own speed), for compact models with precise goals.
+//! - [`structure`]: what a model's graph says: start states, branch points, the
+//!   states each demonstration visits and how much they share.
 //! - [`duration`]: duration probabilities `p_i(d)` over `1..d_max`.
 //! - [`forward`]: the forward variable of eq. (1), in the fast `O(K·d_max + K²)` form.
 //! - [`generate`]: state sequences — deterministic, stochastic, from the current
@@ -28,6 +32,8 @@ pub mod learner;
 pub mod lqr;
 pub mod map;
 pub mod model;
+pub mod rest;
+pub mod structure;
 
 pub use duration::{DurationModel, DurationSettings};
 pub use error::{GenerateError, LearnError, LqrError, MapError, ModelError};
@@ -37,4 +43,5 @@ pub use generate::{Generator, Start};
 pub use learner::{Assignment, LearnerParams, OnlineLearner};
 pub use lqr::{Gains, LqrSettings, Rollout, Tracker};
 pub use map::LinearMap;
-pub use model::{LearningStatistics, Model};
+pub use model::{LearningStatistics, Model, RestStatistics};
+pub use rest::{RestDetector, RestParams, StateKind};

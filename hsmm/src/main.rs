@@ -6,14 +6,17 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
+use hsmm::structure::{jaccard, visited_states, Structure};
 use hsmm::{
-    DurationSettings, Generator, LearnerParams, LqrSettings, Model, OnlineLearner, Start, Tracker,
+    DurationSettings, Generator, LearnerParams, LqrSettings, Model, OnlineLearner, RestParams,
+    Start, Tracker,
 };
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
+use std::collections::BTreeSet;
 
 #[derive(Parser)]
 #[command(
@@ -48,9 +51,25 @@ enum Command {
         /// Where to write the model (default: standard output).
         #[arg(long)]
         out: Option<PathBuf>,
+        #[command(flatten)]
+        rest: RestArgs,
+        /// Also write, as JSON, the states each demonstration was assigned to
+        /// while it was learned: `{"demonstrations": [[states], ...]}`.
+        #[arg(long)]
+        trace: Option<PathBuf>,
     },
-    /// A human summary: states, terminal states, durations, transition graph.
-    Info { model: PathBuf },
+    /// A human summary: states, terminal states, durations, transition graph,
+    /// branch points; with --demos, the states each demonstration visits and how
+    /// many it shares with the others.
+    Info {
+        model: PathBuf,
+        /// A demonstrations file (as for `learn`) to trace through the model.
+        #[arg(long)]
+        demos: Option<PathBuf>,
+        /// Print the structure as JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Generate a state sequence, as JSON.
     Sample {
         model: PathBuf,
@@ -106,6 +125,24 @@ struct GenerationArgs {
     max_duration: usize,
 }
 
+/// The rest-aware extension of the learner (`hsmm::rest`); off unless
+/// `--rest-lambda` is given, so that `learn` is Algorithm 1 exactly by default.
+#[derive(Args)]
+struct RestArgs {
+    /// Turn the extension on: distance threshold among rest states.
+    #[arg(long, allow_negative_numbers = true)]
+    rest_lambda: Option<f64>,
+    /// Filtered speed below which the arm comes to rest (units/s).
+    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
+    rest_enter_speed: f64,
+    /// Filtered speed above which the arm leaves rest (units/s).
+    #[arg(long, default_value_t = 0.06, allow_negative_numbers = true)]
+    rest_leave_speed: f64,
+    /// Time constant of the speed filter, s.
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    rest_time_constant: f64,
+}
+
 #[derive(Args)]
 struct LqrArgs {
     /// Control cost r of R = r·I (> 0).
@@ -159,6 +196,8 @@ fn run(cli: Cli) -> Result<()> {
             resume,
             model_id,
             out,
+            rest,
+            trace,
         } => {
             let file: Demonstrations = read_json(&demos)?;
             let mut learner = match resume {
@@ -175,29 +214,77 @@ fn run(cli: Cli) -> Result<()> {
                         .with_context(|| format!("resuming from {}", path.display()))?
                 }
                 None => {
-                    let params = LearnerParams::new(lambda, gamma)?;
+                    let mut params = LearnerParams::new(lambda, gamma)?;
+                    if let Some(rest_lambda) = rest.rest_lambda {
+                        params = params.with_rest(RestParams::new(
+                            rest_lambda,
+                            rest.rest_enter_speed,
+                            rest.rest_leave_speed,
+                            rest.rest_time_constant,
+                        )?);
+                    }
                     let mut l = OnlineLearner::new(params, file.dimension_names, file.dt)
                         .with_context(|| demos.display().to_string())?;
                     l.set_model_id(model_id);
                     l
                 }
             };
+            let mut visited = Vec::with_capacity(file.demonstrations.len());
             for (n, demo) in file.demonstrations.iter().enumerate() {
                 learner.begin_demonstration();
+                let mut states = BTreeSet::new();
                 for (t, sample) in demo.iter().enumerate() {
-                    learner.observe(sample).with_context(|| {
+                    let a = learner.observe(sample).with_context(|| {
                         format!("{}: demonstration {n}, sample {t}", demos.display())
                     })?;
+                    states.insert(a.state);
                 }
                 learner.end_demonstration();
+                visited.push(states);
+            }
+            if let Some(path) = trace {
+                write_output(
+                    Some(&path),
+                    &json!({ "demonstrations": visited }).to_string(),
+                )?;
             }
             let model = learner
                 .model()
                 .with_context(|| format!("{}: no samples to learn from", demos.display()))?;
             write_output(out.as_deref(), &model.to_json())
         }
-        Command::Info { model } => {
-            print!("{}", describe(&read_model(&model)?));
+        Command::Info { model, demos, json } => {
+            let m = read_model(&model)?;
+            let traced = match demos {
+                Some(path) => {
+                    let file: Demonstrations = read_json(&path)?;
+                    if file.dimension_names != m.dimension_names {
+                        bail!(
+                            "{}: dimension names differ from the model's",
+                            path.display()
+                        );
+                    }
+                    for (n, demo) in file.demonstrations.iter().enumerate() {
+                        if let Some(t) = demo.iter().position(|x| x.len() != m.dimension()) {
+                            bail!(
+                                "{}: demonstration {n}, sample {t}: expected {} values",
+                                path.display(),
+                                m.dimension()
+                            );
+                        }
+                    }
+                    file.demonstrations
+                        .iter()
+                        .map(|d| visited_states(&m, d))
+                        .collect()
+                }
+                None => Vec::new(),
+            };
+            if json {
+                println!("{}", structure_json(&m, &traced));
+            } else {
+                print!("{}", describe(&m, &traced));
+            }
             Ok(())
         }
         Command::Sample {
@@ -335,8 +422,41 @@ fn write_output(out: Option<&Path>, text: &str) -> Result<()> {
     }
 }
 
+/// For each traced demonstration, its Jaccard index with the most similar other one.
+fn best_sharing(traced: &[BTreeSet<usize>]) -> Vec<f64> {
+    (0..traced.len())
+        .map(|a| {
+            (0..traced.len())
+                .filter(|&b| b != a)
+                .map(|b| jaccard(&traced[a], &traced[b]))
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// `hsmm info --json`: the graph, the kinds, and the traced demonstrations.
+fn structure_json(m: &Model, traced: &[BTreeSet<usize>]) -> String {
+    let st = Structure::of(m);
+    let kinds: Option<Vec<&str>> = m
+        .statistics
+        .as_ref()
+        .and_then(|s| s.rest.as_ref())
+        .map(|r| r.kinds.iter().map(|k| k.name()).collect());
+    let out = json!({
+        "states": m.state_count(),
+        "start_states": st.start_states,
+        "branch_points": st.branch_points.iter().map(|(i, next)| json!({"state": i, "successors": next})).collect::<Vec<_>>(),
+        "end_states": st.end_states,
+        "state_kinds": kinds,
+        "duration_variances": m.duration_variances,
+        "duration_counts": m.duration_counts,
+        "demonstrations": traced.iter().zip(best_sharing(traced)).map(|(v, j)| json!({"states": v, "best_jaccard": j})).collect::<Vec<_>>(),
+    });
+    serde_json::to_string_pretty(&out).expect("plain JSON")
+}
+
 /// The text of `hsmm info`.
-fn describe(m: &Model) -> String {
+fn describe(m: &Model, traced: &[BTreeSet<usize>]) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let k = m.state_count();
@@ -381,6 +501,41 @@ fn describe(m: &Model) -> String {
                 next.join(", ")
             }
         );
+    }
+    let st = Structure::of(m);
+    let branches: Vec<String> = st
+        .branch_points
+        .iter()
+        .map(|(i, next)| format!("{i} -> {next:?}"))
+        .collect();
+    let _ = writeln!(
+        s,
+        "branch points: {}",
+        if branches.is_empty() {
+            "none".to_string()
+        } else {
+            branches.join(", ")
+        }
+    );
+    if let Some(rest) = m.statistics.as_ref().and_then(|s| s.rest.as_ref()) {
+        let count = |kind: hsmm::StateKind| rest.kinds.iter().filter(|&&k| k == kind).count();
+        let _ = writeln!(
+            s,
+            "state kinds: {} start, {} motion, {} rest (rest-aware learning, rest lambda = {})",
+            count(hsmm::StateKind::Start),
+            count(hsmm::StateKind::Motion),
+            count(hsmm::StateKind::Rest),
+            rest.params.lambda
+        );
+    }
+    if !traced.is_empty() {
+        let _ = writeln!(
+            s,
+            "demonstration  states visited  shared with the most similar other (Jaccard)"
+        );
+        for (n, (v, j)) in traced.iter().zip(best_sharing(traced)).enumerate() {
+            let _ = writeln!(s, "{n:>13}  {:<14}  {j:.2}   {v:?}", v.len());
+        }
     }
     s
 }

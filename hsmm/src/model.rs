@@ -10,6 +10,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
+use crate::rest::{RestParams, StateKind};
 
 /// Tolerance for "sums to one" and for symmetry of covariances.
 pub const PROBABILITY_TOLERANCE: f64 = 1e-6;
@@ -38,6 +39,18 @@ pub struct LearningStatistics {
     pub duration_m2: Vec<f64>,
     /// `e_i`: demonstrations that ended in state `i`.
     pub end_counts: Vec<u64>,
+    /// Present when the model was learned with the rest-aware extension
+    /// ([`crate::rest`]): its parameters and each state's kind.
+    pub rest: Option<RestStatistics>,
+}
+
+/// What the rest-aware learner needs beyond the counts to resume.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RestStatistics {
+    /// The extension's parameters.
+    pub params: RestParams,
+    /// The kind of each state.
+    pub kinds: Vec<StateKind>,
 }
 
 /// A hidden semi-Markov model with Gaussian observations and Gaussian durations.
@@ -221,6 +234,12 @@ impl Model {
         check_len("transition_counts", s.transition_counts.len(), k)?;
         check_len("duration_m2", s.duration_m2.len(), k)?;
         check_len("end_counts", s.end_counts.len(), k)?;
+        if let Some(rest) = &s.rest {
+            check_len("state_kinds", rest.kinds.len(), k)?;
+            if let Err(crate::LearnError::BadParameter { name, value }) = rest.params.check() {
+                return Err(ModelError::NotPositive { field: name, value });
+            }
+        }
         let inconsistent = |field: &'static str, state: Option<usize>| {
             Err(ModelError::Inconsistent { field, state })
         };

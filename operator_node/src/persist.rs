@@ -77,7 +77,26 @@ pub fn check_compatible(model: &Model, settings: &Settings) -> Result<(), String
             ));
         }
     }
-    OnlineLearner::from_model(model)
+    let learned = model
+        .statistics
+        .as_ref()
+        .and_then(|s| s.rest.as_ref())
+        .map(|r| r.params);
+    if learned != settings.learner.rest() {
+        let show = |r: Option<hsmm::RestParams>| match r {
+            None => "off".to_string(),
+            Some(r) => format!(
+                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}",
+                r.lambda, r.enter_speed, r.leave_speed, r.time_constant
+            ),
+        };
+        return Err(format!(
+            "it was learned with rest-aware learning {}, the parameters rest.* say {}",
+            show(learned),
+            show(settings.learner.rest())
+        ));
+    }
+    OnlineLearner::from_model_capped(model, settings.learner.max_states())
         .map(|_| ())
         .map_err(|e| e.to_string())
 }

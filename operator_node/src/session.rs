@@ -179,11 +179,14 @@ struct Learning {
     ended: Vec<Demonstration>,
     learned_samples: u64,
     discarded: u64,
+    /// The state-cap warning was shown in this demonstration (once each).
+    cap_warned: bool,
 }
 
 impl Learning {
     fn begin(&mut self, source: Source) {
         self.end();
+        self.cap_warned = false;
         self.learner.begin_demonstration();
         self.running = Some(Running::new(source));
     }
@@ -193,7 +196,15 @@ impl Learning {
             return;
         };
         match self.learner.observe(q) {
-            Ok(_) => {
+            Ok(a) => {
+                if a.capped && !self.cap_warned {
+                    self.cap_warned = true;
+                    warn!(
+                        states = self.learner.state_count(),
+                        "the model has reached max_states: new samples join their nearest state \
+                         instead of opening a new one (raise max_states, or check the input)"
+                    );
+                }
                 run.first_ns.get_or_insert(t);
                 run.samples += 1;
                 self.learned_samples += 1;
@@ -288,7 +299,10 @@ impl OperatorSession {
                 l.set_model_id(model_id);
                 (l, None)
             }
-            Start::Resume(model) => (OnlineLearner::from_model(&model)?, Some(model.revision)),
+            Start::Resume(model) => (
+                OnlineLearner::from_model_capped(&model, settings.learner.max_states())?,
+                Some(model.revision),
+            ),
         };
         let d = settings.joints.len();
         let segmenter = settings
@@ -301,6 +315,7 @@ impl OperatorSession {
                 ended: Vec::new(),
                 learned_samples: 0,
                 discarded: 0,
+                cap_warned: false,
             },
             picker: JointPicker::new(settings.joints.clone()),
             resampler: Resampler::new(settings.dt_ns, d),

@@ -26,6 +26,25 @@ pub struct Config {
     pub lambda: f64,
     /// `γ`, the covariance regulariser (rad²).
     pub gamma: f64,
+    /// Rest-aware learning (`hsmm::rest`): pauses of the arm get states of their
+    /// own, so end states are where the arm stopped. Off: Algorithm 1 exactly.
+    #[serde(rename = "rest.enabled")]
+    pub rest_enabled: bool,
+    /// `λ_rest`, the distance threshold among rest states (rad).
+    #[serde(rename = "rest.lambda")]
+    pub rest_lambda: f64,
+    /// The arm comes to rest when its filtered joint speed falls below this (rad/s) …
+    #[serde(rename = "rest.enter_speed")]
+    pub rest_enter_speed: f64,
+    /// … and leaves rest when it rises above this (rad/s).
+    #[serde(rename = "rest.leave_speed")]
+    pub rest_leave_speed: f64,
+    /// Time constant of the speed filter (s).
+    #[serde(rename = "rest.time_constant")]
+    pub rest_time_constant: f64,
+    /// Cap on the number of states; at the cap a sample goes to its nearest state
+    /// (with a warning) instead of opening a new one.
+    pub max_states: i64,
     /// Where the model is saved and resumed from (`~/` is the home directory).
     pub model_file: String,
     /// Start from scratch even if the model file exists or is bad (it is kept
@@ -85,8 +104,14 @@ impl Default for Config {
         Self {
             joints: baxter::Arm::Left.joint_name_strings(),
             dt: 0.01,
-            lambda: 0.04,
+            lambda: 0.2,
             gamma: 1e-4,
+            rest_enabled: true,
+            rest_lambda: 0.14,
+            rest_enter_speed: 0.03,
+            rest_leave_speed: 0.06,
+            rest_time_constant: 0.05,
+            max_states: 512,
             model_file: "~/.ros/operator_node/model.json".into(),
             fresh: false,
             seed: -1,
@@ -296,6 +321,7 @@ impl Config {
                 )
             }
         })?;
+        let learner = self.with_rest(learner)?;
         if self.model_file.trim().is_empty() {
             return Err(bad(
                 "model_file",
@@ -384,6 +410,52 @@ impl Config {
         })
     }
 
+    /// The rest-aware extension and the state cap on top of `⟨λ, γ⟩`.
+    fn with_rest(&self, learner: LearnerParams) -> Result<LearnerParams, SettingsError> {
+        let max = hsmm::model::MAX_STATES as i64;
+        if !(1..=max).contains(&self.max_states) {
+            return Err(bad(
+                "max_states",
+                format!(
+                    "{} is not a state count between 1 and {max}",
+                    self.max_states
+                ),
+            ));
+        }
+        let learner = learner
+            .with_max_states(self.max_states as usize)
+            .expect("checked above");
+        if !self.rest_enabled {
+            return Ok(learner);
+        }
+        for (key, value) in [
+            ("rest.lambda", self.rest_lambda),
+            ("rest.enter_speed", self.rest_enter_speed),
+            ("rest.leave_speed", self.rest_leave_speed),
+            ("rest.time_constant", self.rest_time_constant),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(bad(key, format!("{value} is not a finite number > 0")));
+            }
+        }
+        let rest = hsmm::RestParams::new(
+            self.rest_lambda,
+            self.rest_enter_speed,
+            self.rest_leave_speed,
+            self.rest_time_constant,
+        )
+        .map_err(|_| {
+            bad(
+                "rest.enter_speed",
+                format!(
+                    "{} rad/s must be below rest.leave_speed ({} rad/s): the gap is the hysteresis",
+                    self.rest_enter_speed, self.rest_leave_speed
+                ),
+            )
+        })?;
+        Ok(learner.with_rest(rest))
+    }
+
     /// The topic names, for remapping before validation.
     pub fn topics_mut(&mut self) -> [&mut String; 6] {
         [
@@ -423,7 +495,11 @@ mod tests {
     #[test]
     fn each_bad_value_names_its_key() {
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 12] = [
+        let cases: [(&str, Edit); 16] = [
+            ("rest.lambda", |c| c.rest_lambda = 0.0),
+            ("rest.time_constant", |c| c.rest_time_constant = f64::NAN),
+            ("rest.enter_speed", |c| c.rest_enter_speed = 0.1),
+            ("max_states", |c| c.max_states = 0),
             ("joints", |c| c.joints.clear()),
             ("joints", |c| c.joints.push("left_s0".into())),
             ("dt", |c| c.dt = 0.0),

@@ -1,0 +1,183 @@
+//! Rest-aware learning: an extension of Algorithm 1 that keeps the arm's pauses
+//! apart from its motion.
+//!
+//! Plain DP-means (notes §1) lets a Gaussian take in whatever lies within `λ`; at a
+//! `λ` coarse enough for demonstrations of the same goal to share their states,
+//! the end state also takes in the slow end of the approach and its mean sits
+//! short of where the arm stopped (2.6 cm at λ = 0.1 rad on the hot-stab task).
+//! Here every sample is first labelled by what the arm is doing, from its own
+//! speed, and is only ever assigned to a state of the same [`StateKind`]:
+//!
+//! - [`StateKind::Start`]: at rest before the demonstration's first motion;
+//! - [`StateKind::Motion`]: moving;
+//! - [`StateKind::Rest`]: at rest after some motion (a pause, the goal).
+//!
+//! A rest state's mean is then the mean of the poses the arm rested in, not a blend
+//! with the approach, and rests get their own, finer threshold `λ_rest` (the goal is
+//! where precision matters), while the start and the motion use the coarse `λ`.
+//!
+//! The speed is `‖ξ_t − ξ_{t−1}‖ / dt`, low-pass filtered with time constant
+//! `τ`: `v̂_t = v̂_{t−1} + β (‖ξ_t − ξ_{t−1}‖/dt − v̂_{t−1})`, `β = 1 − e^{−dt/τ}`
+//! (sensor noise alone must not look like motion). The arm leaves rest when
+//! `v̂ > leave_speed` and comes to rest when `v̂ < enter_speed` (hysteresis, so a
+//! speed hovering at a threshold does not flicker). Memory: the previous sample
+//! and one number; nothing else is kept.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::LearnError;
+
+/// What the arm was doing when a state was opened; samples are only ever
+/// assigned to states of their own kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateKind {
+    /// At rest before the demonstration's first motion.
+    Start,
+    /// Moving.
+    Motion,
+    /// At rest after some motion: a pause, or the goal.
+    Rest,
+}
+
+impl StateKind {
+    /// The name used in files and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            StateKind::Start => "start",
+            StateKind::Motion => "motion",
+            StateKind::Rest => "rest",
+        }
+    }
+}
+
+/// `⟨λ_rest, enter_speed, leave_speed, τ⟩`, checked once.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RestParams {
+    /// `λ_rest`: distance threshold among rest states (units of the samples).
+    pub lambda: f64,
+    /// Below this filtered speed the arm comes to rest (units per second).
+    pub enter_speed: f64,
+    /// Above this filtered speed the arm leaves rest; `> enter_speed`.
+    pub leave_speed: f64,
+    /// `τ`, seconds: time constant of the speed filter.
+    pub time_constant: f64,
+}
+
+impl RestParams {
+    /// Checks that every value is finite and positive and `enter < leave`.
+    pub fn new(
+        lambda: f64,
+        enter_speed: f64,
+        leave_speed: f64,
+        time_constant: f64,
+    ) -> Result<Self, LearnError> {
+        let params = Self {
+            lambda,
+            enter_speed,
+            leave_speed,
+            time_constant,
+        };
+        params.check()?;
+        Ok(params)
+    }
+
+    /// The checks of [`RestParams::new`], for values read from a file.
+    pub fn check(&self) -> Result<(), LearnError> {
+        for (name, value) in [
+            ("rest.lambda", self.lambda),
+            ("rest.enter_speed", self.enter_speed),
+            ("rest.leave_speed", self.leave_speed),
+            ("rest.time_constant", self.time_constant),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(LearnError::BadParameter { name, value });
+            }
+        }
+        if self.enter_speed >= self.leave_speed {
+            return Err(LearnError::BadParameter {
+                name: "rest.enter_speed (must be below rest.leave_speed)",
+                value: self.enter_speed,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Labels the samples of one demonstration with a [`StateKind`].
+#[derive(Debug, Clone)]
+pub struct RestDetector {
+    params: RestParams,
+    /// `β = 1 − e^{−dt/τ}`.
+    beta: f64,
+    dt: f64,
+    previous: Vec<f64>,
+    has_previous: bool,
+    /// `v̂`.
+    speed: f64,
+    at_rest: bool,
+    moved: bool,
+}
+
+impl RestDetector {
+    /// A detector for samples taken every `dt` seconds (`dt > 0`, checked by the
+    /// learner). Call [`RestDetector::begin`] before each demonstration.
+    pub fn new(params: RestParams, dt: f64, dimension: usize) -> Self {
+        Self {
+            params,
+            beta: 1.0 - (-dt / params.time_constant).exp(),
+            dt,
+            previous: vec![0.0; dimension],
+            has_previous: false,
+            speed: 0.0,
+            at_rest: true,
+            moved: false,
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> RestParams {
+        self.params
+    }
+
+    /// A new demonstration starts at rest, with no motion yet.
+    pub fn begin(&mut self) {
+        self.has_previous = false;
+        self.speed = 0.0;
+        self.at_rest = true;
+        self.moved = false;
+    }
+
+    /// The filtered speed `v̂` after the last sample.
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// The kind of sample `x` (of the detector's dimension, finite: checked by the
+    /// learner), given the samples before it in this demonstration.
+    pub fn label(&mut self, x: &[f64]) -> StateKind {
+        if self.has_previous {
+            let step: f64 = x
+                .iter()
+                .zip(&self.previous)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt();
+            self.speed += self.beta * (step / self.dt - self.speed);
+        }
+        self.previous.copy_from_slice(x);
+        self.has_previous = true;
+        if self.at_rest && self.speed > self.params.leave_speed {
+            self.at_rest = false;
+            self.moved = true;
+        } else if !self.at_rest && self.speed < self.params.enter_speed {
+            self.at_rest = true;
+        }
+        match (self.at_rest, self.moved) {
+            (false, _) => StateKind::Motion,
+            (true, false) => StateKind::Start,
+            (true, true) => StateKind::Rest,
+        }
+    }
+}
