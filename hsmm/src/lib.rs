@@ -18,18 +18,29 @@
 //! - [`lqr`]: infinite-horizon LQR on a double integrator (eqs. 2, 3), tracking and
 //!   rollouts.
 //! - [`map`]: affine maps of a model (mirroring onto another arm).
+//! - [`em`]: batch explicit-duration HSMM EM (the baseline of Fig. 7) and the
+//!   data log-likelihood of a model; [`hmm`]: Baum–Welch for a Gaussian HMM (the
+//!   special case checked against hmmlearn); [`gaussian`]: the Gaussian pieces
+//!   both share (log-densities, regularised M-step, k-means++).
+//! - [`compare`]: two models of the same data side by side (Hungarian matching).
 
+pub mod compare;
 pub mod duration;
+pub mod em;
 pub mod error;
 pub mod file;
 pub mod forward;
+pub mod gaussian;
 pub mod generate;
+pub mod hmm;
 pub mod learner;
 pub mod lqr;
 pub mod map;
 pub mod model;
 
+pub use compare::{compare, Comparison};
 pub use duration::{DurationModel, DurationSettings};
+pub use em::{EmError, EmResult, EmSettings, Init};
 pub use error::{GenerateError, LearnError, LqrError, MapError, ModelError};
 pub use file::FileError;
 pub use forward::{Chain, Emissions, ForwardFilter, Situation};
