@@ -12,6 +12,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::em::EmError;
+use crate::error::ModelError;
 use crate::gaussian::{ln, log_densities, log_sum_exp, regularised_fit, Moments};
 
 /// A Gaussian HMM: `startprob` (K), `transmat` (K×K rows), `means` (K×D),
@@ -136,10 +137,10 @@ pub fn fit_hmm(
             if t_len == 0 {
                 continue;
             }
-            let lb = log_densities(seq, &means, &covs).map_err(|_| EmError::BadSetting {
-                name: "covars",
-                value: f64::NAN,
-            })?;
+            // A covariance that lost positive definiteness (γ = 0 on degenerate
+            // data: hmmlearn's failure) is reported with its state.
+            let lb = log_densities(seq, &means, &covs)
+                .map_err(|state| EmError::Invalid(ModelError::NotPositiveDefinite { state }))?;
             let mut la = vec![f64::NEG_INFINITY; t_len * k];
             for j in 0..k {
                 la[j] = l_start[j] + lb[j];

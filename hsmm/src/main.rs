@@ -7,7 +7,8 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use hsmm::{
-    DurationSettings, Generator, LearnerParams, LqrSettings, Model, OnlineLearner, Start, Tracker,
+    DurationSettings, EmSettings, Generator, Init, LearnerParams, LqrSettings, Model,
+    OnlineLearner, Start, Tracker,
 };
 use nalgebra::DVector;
 use rand::SeedableRng;
@@ -51,6 +52,53 @@ enum Command {
     },
     /// A human summary: states, terminal states, durations, transition graph.
     Info { model: PathBuf },
+    /// Batch explicit-duration HSMM EM on a demonstrations file (Fig. 7's baseline).
+    Em {
+        /// The demonstrations file (as for `learn`).
+        #[arg(long)]
+        demos: PathBuf,
+        /// Number of states K (k-means++ start); ignored with --init.
+        #[arg(long, required_unless_present = "init")]
+        states: Option<usize>,
+        /// Start from this model (e.g. the online one) instead of k-means.
+        #[arg(long)]
+        init: Option<PathBuf>,
+        /// Seed of k-means++ (ChaCha8).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        em: EmArgs,
+        /// Where to write the model (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also write `{"log_likelihoods": [...], "converged": ..., "seconds": ...}` here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// Two models of the same data side by side, as JSON: per-sample
+    /// log-likelihoods (HSMM and GMM), matched states, their differences.
+    Compare {
+        a: PathBuf,
+        b: PathBuf,
+        #[arg(long)]
+        demos: PathBuf,
+        #[command(flatten)]
+        em: EmArgs,
+    },
+    /// Baum–Welch of a Gaussian HMM (full covariances) from given parameters, a
+    /// fixed number of iterations: the HMM special case, for checking against
+    /// hmmlearn. Init file: `{"startprob", "transmat", "means", "covars"}`.
+    HmmEm {
+        #[arg(long)]
+        demos: PathBuf,
+        #[arg(long)]
+        init: PathBuf,
+        #[arg(long)]
+        iterations: usize,
+        /// γ of Σ = S/n + γI (0 allowed here).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        gamma: f64,
+    },
     /// Generate a state sequence, as JSON.
     Sample {
         model: PathBuf,
@@ -104,6 +152,37 @@ struct GenerationArgs {
     /// Cap of the longest modelled duration, steps.
     #[arg(long, default_value_t = DurationSettings::default().max_duration)]
     max_duration: usize,
+}
+
+#[derive(Args)]
+struct EmArgs {
+    /// Most EM iterations (M-steps).
+    #[arg(long, default_value_t = EmSettings::default().max_iter)]
+    max_iter: usize,
+    /// Stop when the log-likelihood changes by at most this fraction.
+    #[arg(long, default_value_t = EmSettings::default().tolerance, allow_negative_numbers = true)]
+    tolerance: f64,
+    /// γ of Σ_i = S_i/n_i + γI.
+    #[arg(long, default_value_t = EmSettings::default().gamma, allow_negative_numbers = true)]
+    gamma: f64,
+    /// Floor of the duration variances, steps².
+    #[arg(long, default_value_t = EmSettings::default().min_duration_variance, allow_negative_numbers = true)]
+    min_duration_variance: f64,
+    /// d_max, steps (default: the longest demonstration).
+    #[arg(long)]
+    max_duration: Option<usize>,
+}
+
+impl EmArgs {
+    fn settings(&self) -> EmSettings {
+        EmSettings {
+            max_iter: self.max_iter,
+            tolerance: self.tolerance,
+            gamma: self.gamma,
+            min_duration_variance: self.min_duration_variance,
+            max_duration: self.max_duration,
+        }
+    }
 }
 
 #[derive(Args)]
@@ -195,6 +274,94 @@ fn run(cli: Cli) -> Result<()> {
                 .model()
                 .with_context(|| format!("{}: no samples to learn from", demos.display()))?;
             write_output(out.as_deref(), &model.to_json())
+        }
+        Command::Em {
+            demos,
+            states,
+            init,
+            seed,
+            em,
+            out,
+            report,
+        } => {
+            let file: Demonstrations = read_json(&demos)?;
+            let init_model = init.as_deref().map(read_model).transpose()?;
+            let start = match (&init_model, states) {
+                (Some(m), _) => Init::Model(m),
+                (None, Some(k)) => Init::KMeans { states: k },
+                (None, None) => bail!("give --states or --init"),
+            };
+            if let Some(m) = &init_model {
+                if m.dimension_names != file.dimension_names || m.dt != file.dt {
+                    bail!(
+                        "{}: dimension names or dt differ from the model {}",
+                        demos.display(),
+                        init.as_deref().unwrap_or(Path::new("")).display()
+                    );
+                }
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let began = std::time::Instant::now();
+            let result = hsmm::em::fit(
+                &file.demonstrations,
+                &file.dimension_names,
+                file.dt,
+                start,
+                &em.settings(),
+                &mut rng,
+            )
+            .with_context(|| demos.display().to_string())?;
+            let seconds = began.elapsed().as_secs_f64();
+            let h = &result.log_likelihoods;
+            eprintln!(
+                "hsmm em: {} states, {} iterations ({}), log-likelihood {:.3} -> {:.3}, {seconds:.3} s",
+                result.model.state_count(),
+                h.len() - 1,
+                if result.converged { "converged" } else { "max-iter reached" },
+                h[0],
+                h[h.len() - 1]
+            );
+            if let Some(path) = report {
+                let text = serde_json::to_string_pretty(&json!({
+                    "log_likelihoods": h, "converged": result.converged, "seconds": seconds,
+                    "states": result.model.state_count(),
+                }))?;
+                write_output(Some(&path), &text)?;
+            }
+            write_output(out.as_deref(), &result.model.to_json())
+        }
+        Command::Compare { a, b, demos, em } => {
+            let file: Demonstrations = read_json(&demos)?;
+            let (ma, mb) = (read_model(&a)?, read_model(&b)?);
+            for (m, path) in [(&ma, &a), (&mb, &b)] {
+                if m.dimension_names != file.dimension_names {
+                    bail!(
+                        "{}: dimension names differ from {}",
+                        path.display(),
+                        demos.display()
+                    );
+                }
+            }
+            let c = hsmm::compare(&ma, &mb, &file.demonstrations, &em.settings())
+                .with_context(|| demos.display().to_string())?;
+            println!("{}", serde_json::to_string_pretty(&c)?);
+            Ok(())
+        }
+        Command::HmmEm {
+            demos,
+            init,
+            iterations,
+            gamma,
+        } => {
+            let file: Demonstrations = read_json(&demos)?;
+            let start: hsmm::hmm::GaussianHmm = read_json(&init)?;
+            if let Err(e) = start.validate() {
+                bail!("{}: {e}", init.display());
+            }
+            let r = hsmm::hmm::fit_hmm(&file.demonstrations, &start, iterations, gamma)
+                .with_context(|| demos.display().to_string())?;
+            println!("{}", serde_json::to_string(&r)?);
+            Ok(())
         }
         Command::Info { model } => {
             print!("{}", describe(&read_model(&model)?));
