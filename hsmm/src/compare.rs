@@ -90,24 +90,24 @@ pub fn compare(
     let avg = |f: &dyn Fn(&Match) -> f64| matches.iter().map(f).sum::<f64>() / matches.len() as f64;
     let row_tv = |i: usize, j: usize| -> f64 {
         let mut tv = 0.0;
-        for x in 0..ka {
-            let pb = map_ab[x].map_or(0.0, |y| b.transitions[(j, y)]);
+        for (x, m) in map_ab.iter().enumerate() {
+            let pb = m.map_or(0.0, |y| b.transitions[(j, y)]);
             tv += (a.transitions[(i, x)] - pb).abs();
         }
         // Mass of b's row on states of b that no state of a matched.
-        for y in 0..kb {
-            if map_ba[y].is_none() {
+        for (y, m) in map_ba.iter().enumerate() {
+            if m.is_none() {
                 tv += b.transitions[(j, y)];
             }
         }
         0.5 * tv
     };
     let mut init_tv = 0.0;
-    for x in 0..ka {
-        init_tv += (a.initial[x] - map_ab[x].map_or(0.0, |y| b.initial[y])).abs();
+    for (x, m) in map_ab.iter().enumerate() {
+        init_tv += (a.initial[x] - m.map_or(0.0, |y| b.initial[y])).abs();
     }
-    for y in 0..kb {
-        if map_ba[y].is_none() {
+    for (y, m) in map_ba.iter().enumerate() {
+        if m.is_none() {
             init_tv += b.initial[y];
         }
     }

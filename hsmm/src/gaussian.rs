@@ -107,8 +107,8 @@ impl Moments {
         for r in 0..d {
             self.sum[r] += w * x[r];
             let wr = w * x[r];
-            for c in 0..=r {
-                self.outer[(r, c)] += wr * x[c];
+            for (c, xc) in x.iter().enumerate().take(r + 1) {
+                self.outer[(r, c)] += wr * xc;
             }
         }
     }
