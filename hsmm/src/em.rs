@@ -335,6 +335,20 @@ fn forward_backward(
     let l_move: Vec<f64> = p.end.iter().map(|&x| ln(1.0 - x)).collect();
     let l_trans: Vec<f64> = p.trans.iter().map(|&x| ln(x)).collect();
     let ninf = f64::NEG_INFINITY;
+    // The transition graph as lists (EM keeps zeros, and the online model's graph
+    // is sparse): `preds[j]` = (i, log (1 − τ_i) a_ij), `succs[i]` = (j, log a_ij).
+    let mut preds: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k];
+    let mut succs: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k];
+    for i in 0..k {
+        for j in 0..k {
+            if l_trans[i * k + j] > ninf {
+                succs[i].push((j, l_trans[i * k + j]));
+                if l_move[i] > ninf {
+                    preds[j].push((i, l_move[i] + l_trans[i * k + j]));
+                }
+            }
+        }
+    }
 
     // Forward.
     let mut ls = vec![ninf; t_len * k]; // α*_t(j)
@@ -345,7 +359,7 @@ fn forward_backward(
             ls[t * k + j] = if t == 0 {
                 l_init[j]
             } else {
-                log_sum_exp((0..k).map(|i| le[(t - 1) * k + i] + l_move[i] + l_trans[i * k + j]))
+                log_sum_exp(preds[j].iter().map(|&(i, w)| le[(t - 1) * k + i] + w))
             };
         }
         for j in 0..k {
@@ -386,7 +400,7 @@ fn forward_backward(
     for s in (0..t_len).rev() {
         if s + 1 < t_len {
             for j in 0..k {
-                let moving = log_sum_exp((0..k).map(|m| l_trans[j * k + m] + lbs[(s + 1) * k + m]));
+                let moving = log_sum_exp(succs[j].iter().map(|&(m, w)| w + lbs[(s + 1) * k + m]));
                 lbe[s * k + j] = lse2(l_move[j] + moving, l_end[j] + c(j, t_len) - c(j, s + 1));
             }
         }
@@ -426,9 +440,11 @@ fn forward_backward(
             stats.moments[j].add(w, &seq[t]);
             if t + 1 < t_len {
                 ended_before[j] = post(le[t * k + j] + lbe[t * k + j]);
-                for m in 0..k {
-                    stats.trans[j * k + m] +=
-                        post(le[t * k + j] + l_move[j] + l_trans[j * k + m] + lbs[(t + 1) * k + m]);
+                if l_move[j] > ninf {
+                    for &(m, w) in &succs[j] {
+                        stats.trans[j * k + m] +=
+                            post(le[t * k + j] + l_move[j] + w + lbs[(t + 1) * k + m]);
+                    }
                 }
                 stats.ends[j] += post(le[t * k + j] + l_end[j] + c(j, t_len) - c(j, t + 1));
             }
