@@ -224,3 +224,65 @@ fn bad_input_exits_non_zero_with_one_line() {
         );
     }
 }
+
+#[test]
+fn em_from_the_online_model_then_compare_info_and_sample() {
+    let demos = demos_file();
+    let d = demos.to_str().unwrap();
+    let online = scratch("em-online.json");
+    let o = online.to_str().unwrap();
+    let (ok, _, err) = hsmm(&[
+        "learn", "--demos", d, "--lambda", "0.12", "--gamma", "1e-4", "--out", o,
+    ]);
+    assert!(ok, "{err}");
+    let em = scratch("em.json");
+    let e = em.to_str().unwrap();
+    let report = scratch("em-report.json");
+    let (ok, _, err) = hsmm(&[
+        "em",
+        "--demos",
+        d,
+        "--init",
+        o,
+        "--max-iter",
+        "5",
+        "--out",
+        e,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(err.contains("hsmm em:"), "{err}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let ll: Vec<f64> = r["log_likelihoods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        ll.len() >= 2 && ll.windows(2).all(|w| w[1] >= w[0] - 1e-9 * w[0].abs()),
+        "{ll:?}"
+    );
+    let (ok, cmp, err) = hsmm(&["compare", o, e, "--demos", d]);
+    assert!(ok, "{err}");
+    let c: Value = serde_json::from_str(&cmp).unwrap();
+    assert_eq!(c["a"]["states"], c["b"]["states"]);
+    assert!(
+        c["b"]["hsmm_log_likelihood_per_sample"].as_f64().unwrap()
+            >= c["a"]["hsmm_log_likelihood_per_sample"].as_f64().unwrap()
+    );
+    let (ok, info, err) = hsmm(&["info", e]);
+    assert!(ok && info.contains("states"), "{err}");
+    let (ok, out, err) = hsmm(&["sample", e, "--steps", "50", "--seed", "2"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("\"states\""));
+    // Resuming online learning from an EM model is refused (it has no counts).
+    let (ok, _, err) = hsmm(&[
+        "learn", "--demos", d, "--lambda", "0.12", "--gamma", "1e-4", "--resume", e,
+    ]);
+    assert!(!ok && err.contains(e), "{err}");
+    // Neither --states nor --init.
+    let (ok, _, err) = hsmm(&["em", "--demos", d]);
+    assert!(!ok && err.contains("--states"), "{err}");
+}
