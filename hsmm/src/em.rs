@@ -120,6 +120,12 @@ pub enum EmError {
         "demonstration {sequence} has zero likelihood under the model (no state path fits it)"
     )]
     Impossible { sequence: usize },
+    /// The starting model does not fit the data.
+    #[error("the starting model has {model} dimensions, the demonstrations {data}")]
+    InitDimension { model: usize, data: usize },
+    /// The starting parameters are unusable.
+    #[error("bad starting parameters: {0}")]
+    BadInit(String),
     /// The result is not a valid model (a bug: EM keeps every parameter valid).
     #[error("EM produced an invalid model: {0}")]
     Invalid(#[from] ModelError),
@@ -579,11 +585,9 @@ pub fn fit<R: Rng + ?Sized>(
     let (mut params, lambda) = match init {
         Init::Model(m) => {
             if m.dimension() != d {
-                return Err(EmError::Dimension {
-                    sequence: 0,
-                    sample: 0,
-                    expected: m.dimension(),
-                    found: d,
+                return Err(EmError::InitDimension {
+                    model: m.dimension(),
+                    data: d,
                 });
             }
             (Params::from_model(m), m.lambda)

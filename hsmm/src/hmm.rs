@@ -99,10 +99,7 @@ pub fn fit_hmm(
     iterations: usize,
     gamma: f64,
 ) -> Result<HmmResult, EmError> {
-    let (k, d) = init.validate().map_err(|_| EmError::BadSetting {
-        name: "init",
-        value: f64::NAN,
-    })?;
+    let (k, d) = init.validate().map_err(EmError::BadInit)?;
     if !(gamma.is_finite() && gamma >= 0.0) {
         return Err(EmError::BadSetting {
             name: "gamma",
