@@ -1,5 +1,5 @@
-//! Benchmarks of the hot paths: one `observe`, generating T = 1000 steps, and all
-//! LQR gains of a model. Run with `cargo bench -p hsmm --bench hsmm`.
+//! Benchmarks of the hot paths: one `observe`, generating T = 1000 steps, all
+//! LQR gains of a model, and deriving the model from the learner's counts. Run with `cargo bench -p hsmm --bench hsmm`.
 
 use std::hint::black_box;
 
@@ -142,5 +142,17 @@ fn gains(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, observe, generate, gains);
+/// `OnlineLearner::model()`, which the operator calls for every publication:
+/// O(K² + K·D²) since the transition row totals are summed once.
+fn model_derivation(c: &mut Criterion) {
+    for k in [14, 213, 1000] {
+        let (mut l, _) = learner_with(k, 7);
+        l.end_demonstration();
+        c.bench_function(&format!("model() K={k} D=7"), |b| {
+            b.iter(|| black_box(l.model().unwrap()))
+        });
+    }
+}
+
+criterion_group!(benches, observe, generate, gains, model_derivation);
 criterion_main!(benches);

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# What the operator's model generalises, on two skills, old and current defaults:
+# K, start states, goals, sharing between demonstrations of one goal, duration
+# spread, end-state and reproduction precision, message size, growth with the number
+# of demonstrations. No DDS (the learner is the node's own code, through `hsmm`).
+# Report: out/compact/report.md, report.json, growth.svg.
+#
+#   launch_scripts/compact.sh [--seeds 1-10] [--out DIR] [--no-growth]
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$repo"
+tests/setup_world.sh
+cargo build --release --quiet -p hsmm
+exec "$repo/.venv/bin/python" launch_scripts/compact.py "$@"
