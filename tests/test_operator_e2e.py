@@ -46,7 +46,11 @@ NODE = TARGET / "debug" / "operator_node"
 HSMM = TARGET / "debug" / "hsmm"
 ISOLATED = HERE / "isolated.sh"
 LEFT = [f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
-LAMBDA, GAMMA, DT_NS = 0.04, 1e-4, 10_000_000  # the defaults of config/operator_node.yaml
+GAMMA, DT_NS = 1e-4, 10_000_000  # the defaults of config/operator_node.yaml
+# The learner parameters of config/operator_node.yaml, as `hsmm learn` flags.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "launch_scripts"))
+from compact import operator_defaults  # noqa: E402
+LEARN_ARGS = operator_defaults()
 
 SCENARIOS = {}
 
@@ -181,8 +185,7 @@ def hsmm_learn(demos, workdir, *extra):
     path.write_text(json.dumps({"dt": DT_NS / 1e9, "dimension_names": LEFT,
                                 "demonstrations": [[list(map(float, q)) for q in d]
                                                    for d in demos]}))
-    out = subprocess.run([str(HSMM), "learn", "--demos", str(path), "--lambda", str(LAMBDA),
-                          "--gamma", str(GAMMA), *extra],
+    out = subprocess.run([str(HSMM), "learn", "--demos", str(path), *LEARN_ARGS, *extra],
                          check=True, capture_output=True, text=True)
     return json.loads(out.stdout)
 
@@ -219,8 +222,12 @@ def assert_models_equal(a, b, what, tol=1e-9):
     import numpy as np
     assert a.keys() == b.keys(), what
     for key in a:
-        if key in ("format", "dimension_names", "model_id"):
+        if key in ("format", "dimension_names", "model_id", "state_kinds"):
             assert a[key] == b[key], f"{what}: {key}"
+        elif key == "rest":
+            assert a[key].keys() == b[key].keys(), what
+            for k in a[key]:
+                assert abs(a[key][k] - b[key][k]) <= tol, f"{what}: rest.{k}"
         else:
             np.testing.assert_allclose(np.asarray(a[key], dtype=float),
                                        np.asarray(b[key], dtype=float), rtol=0, atol=tol,
@@ -468,7 +475,7 @@ def corrupt_or_incompatible_file_refuses_to_start(domain):
     garbage = b'{"format": "hsmm-model/1", "means": [[0.1, \x00'
     path.write_bytes(garbage)
     before = os.stat(path)
-    for extra in ([], ["--lambda", "0.2"]):
+    for extra in ([], ["--lambda", "0.3"]):
         node = Node(domain, work, *extra)
         code = node.proc.wait(timeout=20)
         text = node.text()
@@ -480,7 +487,7 @@ def corrupt_or_incompatible_file_refuses_to_start(domain):
 
     # A good file learned with another lambda: refused too, naming lambda.
     subprocess.run([str(HSMM), "learn", "--demos", str(write_tiny_demos(work)), "--lambda",
-                    "0.2", "--gamma", str(GAMMA), "--out", str(work / "other.json")], check=True)
+                    "0.3", "--gamma", str(GAMMA), "--out", str(work / "other.json")], check=True)
     os.replace(work / "other.json", work / "good-but-other.json")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), NO_COLOR="1")
     proc = subprocess.run([str(NODE), "--model-file", str(work / "good-but-other.json")],
