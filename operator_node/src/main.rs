@@ -4,7 +4,9 @@
 //! subscriptions, a timer at the session's `poll_timeout()` and the shutdown
 //! signal. Everything that decides anything is in the library's
 //! [`OperatorSession`]; this file turns messages into its calls and its outputs
-//! into messages and file writes.
+//! into messages and file writes. The writes run on the saver's thread
+//! ([`persist::Saver`]); a model is published when its save has finished
+//! ([`persist::PublishGate`]), so the loop never waits for the disk.
 //!
 //! ```text
 //! operator_node [--fresh] [--model-file F] [--lambda L] … [--ros-args -p name:=value
@@ -20,9 +22,10 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, Context as _, Result};
 use clap::Parser;
 use futures::StreamExt;
+use hsmm::Model;
 use msgs::qos;
 use msgs::{Bool, Header, HsmmModel, JointState, JointTrajectory, Time};
-use operator_node::persist::{self, Decision};
+use operator_node::persist::{self, Decision, PublishGate, SaveDone, Saver};
 use operator_node::{trajectory, Config, OperatorSession, Output, Settings, Start};
 use rand::SeedableRng;
 use ros2_client::{Node, NodeName, NodeOptions, Publisher, WriteError};
@@ -258,6 +261,11 @@ async fn serve(
     let mut recording = pin!(recording.async_stream());
     let mut demos = pin!(demos.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
+    let (saved_tx, mut saved) = tokio::sync::mpsc::unbounded_channel::<SaveDone>();
+    let saver = Saver::spawn(path.to_path_buf(), move |done| {
+        let _ = saved_tx.send(done);
+    })
+    .context("cannot start the model saver thread")?;
     let mut link = Link {
         model_pub,
         heartbeat_pub,
@@ -266,12 +274,14 @@ async fn serve(
         pending_model: None,
         dropped: 0,
         path: path.to_path_buf(),
+        saver,
+        gate: PublishGate::default(),
     };
 
     loop {
         let t = now();
         while let Some(out) = session.poll_output(t) {
-            link.handle(&mut session, out);
+            link.handle(out);
         }
         let retry = link
             .pending_model
@@ -314,6 +324,7 @@ async fn serve(
                 }
                 Err(e) => warn!("trajectory not decoded: {e}"),
             },
+            Some(done) = saved.recv() => link.saved(&mut session, done),
             _ = timer => link.retry_model(),
             _ = &mut shutdown => break,
         }
@@ -322,7 +333,17 @@ async fn serve(
     info!("shutting down");
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {
-        link.handle(&mut session, out);
+        link.handle(out);
+    }
+    // The last save finishes (it is never abandoned), then its model goes out.
+    while link.gate.saving() {
+        match saved.recv().await {
+            Some(done) => link.saved(&mut session, done),
+            None => break,
+        }
+        while let Some(out) = session.poll_output(now()) {
+            link.handle(out);
+        }
     }
     // Give the last model a moment to reach the readers that are matched.
     let give_up = Instant::now() + Duration::from_secs(1);
@@ -355,29 +376,22 @@ struct Link {
     /// Heartbeats and teleop commands that met a full send window.
     dropped: u64,
     path: PathBuf,
+    /// Writes the model file on its own thread.
+    saver: Saver,
+    /// Models to publish, each waiting for its save.
+    gate: PublishGate<Box<Model>>,
 }
 
 impl Link {
-    fn handle(&mut self, session: &mut OperatorSession, out: Output) {
+    fn handle(&mut self, out: Output) {
         match out {
-            Output::SaveModel(model) => match persist::save_atomic(&self.path, &model.to_json()) {
-                Ok(()) => {
-                    debug!(file = %self.path.display(), revision = model.revision, "model saved")
-                }
-                Err(e) => {
-                    error!(file = %self.path.display(), "cannot save the model: {e}");
-                    session.handle_save_failed();
-                }
-            },
+            Output::SaveModel(model) => {
+                let ticket = self.saver.request(model);
+                self.gate.save_requested(ticket);
+            }
             Output::PublishModel(model) => {
-                let msg = msgs::model_to_message(&model, Time::now());
-                debug!(
-                    revision = msg.revision,
-                    states = model.state_count(),
-                    "publishing the model"
-                );
-                self.pending_model = Some(msg);
-                self.retry_model();
+                self.gate.publish(model);
+                self.release_model();
             }
             Output::Heartbeat => {
                 let beat = Header {
@@ -406,6 +420,38 @@ impl Link {
                 let r = self.teleop_pub.publish(msg);
                 self.lossy(r);
             }
+        }
+    }
+
+    /// A save finished: log it, tell the session if it failed, publish what waited.
+    fn saved(&mut self, session: &mut OperatorSession, done: SaveDone) {
+        self.gate.save_done(done.ticket);
+        match done.result {
+            Ok(took) => debug!(
+                file = %self.path.display(),
+                revision = done.revision,
+                ms = took.as_secs_f64() * 1e3,
+                "model saved"
+            ),
+            Err(e) => {
+                error!(file = %self.path.display(), revision = done.revision, "cannot save the model: {e}");
+                session.handle_save_failed();
+            }
+        }
+        self.release_model();
+    }
+
+    /// Publishes the model whose save has finished, if one waits.
+    fn release_model(&mut self) {
+        if let Some(model) = self.gate.release() {
+            let msg = msgs::model_to_message(&model, Time::now());
+            debug!(
+                revision = msg.revision,
+                states = model.state_count(),
+                "publishing the model"
+            );
+            self.pending_model = Some(msg);
+            self.retry_model();
         }
     }
 

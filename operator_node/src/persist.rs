@@ -11,10 +11,18 @@
 //! ([`LoadError`], one line naming the file) unless told to start fresh, and then the
 //! file is kept aside under `<file>.bad-<unix time>`. A good file is kept aside as
 //! `<file>.prev-<unix time>` when starting fresh: nothing learned is ever lost.
+//!
+//! Saving runs off the node's loop ([`Saver`], a thread of its own; issue 13: a
+//! save of a large model took 0.4–0.9 s and paused the heartbeat): the newest model
+//! wins, and every request is answered by a [`SaveDone`] so the binary can publish
+//! a revision only once it, or a newer one, is on disk.
 
 use std::fs::{self, File};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use hsmm::{Model, OnlineLearner};
 use thiserror::Error;
@@ -173,6 +181,188 @@ pub fn save_atomic(path: &Path, text: &str) -> io::Result<()> {
     sync_dir(path)
 }
 
+/// The model as the file holds it: hsmm's JSON format, compact (the pretty form
+/// of `Model::to_json` is several times larger and slower to write; both load).
+pub fn model_file_text(model: &Model) -> String {
+    // Plain numbers and strings cannot fail to serialise; validate() rules out
+    // non-finite ones.
+    serde_json::to_string(model).unwrap_or_else(|_| model.to_json())
+}
+
+/// The answer to one [`Saver::request`] (or to a newer one that superseded it).
+#[derive(Debug)]
+pub struct SaveDone {
+    /// The request answered; every request with a smaller ticket is answered too
+    /// (saved before, or superseded by this one before it started).
+    pub ticket: u64,
+    /// The revision written (or that failed to be written).
+    pub revision: u64,
+    /// How long serialising and writing took, or why it failed.
+    pub result: Result<Duration, String>,
+}
+
+#[derive(Default)]
+struct Queue {
+    /// The newest request not yet started; a newer one replaces it.
+    next: Option<(u64, Box<Model>)>,
+    /// Tickets given so far.
+    issued: u64,
+    /// No more requests: finish what is queued, then stop.
+    closing: bool,
+}
+
+/// A thread that writes models to the model file, newest first: a request
+/// replaces one that has not started yet; the one being written finishes. Each
+/// finished write is reported through the `done` callback (from the saver's
+/// thread), so the caller never waits for the disk.
+pub struct Saver {
+    queue: Arc<(Mutex<Queue>, Condvar)>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Saver {
+    /// A saver writing `path` atomically ([`save_atomic`], compact JSON).
+    pub fn spawn(path: PathBuf, done: impl FnMut(SaveDone) + Send + 'static) -> io::Result<Self> {
+        Self::spawn_with(
+            move |model: &Model| save_atomic(&path, &model_file_text(model)),
+            done,
+        )
+    }
+
+    /// A saver with its own `write` (tests inject slow or failing ones).
+    pub fn spawn_with(
+        mut write: impl FnMut(&Model) -> io::Result<()> + Send + 'static,
+        mut done: impl FnMut(SaveDone) + Send + 'static,
+    ) -> io::Result<Self> {
+        let queue = Arc::new((Mutex::new(Queue::default()), Condvar::new()));
+        let shared = Arc::clone(&queue);
+        let thread = std::thread::Builder::new()
+            .name("model-saver".into())
+            .spawn(move || loop {
+                let (ticket, model) = {
+                    let (lock, wake) = &*shared;
+                    let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+                    loop {
+                        if let Some(job) = q.next.take() {
+                            break job;
+                        }
+                        if q.closing {
+                            return;
+                        }
+                        q = wake.wait(q).unwrap_or_else(|p| p.into_inner());
+                    }
+                };
+                let started = Instant::now();
+                let result = write(&model)
+                    .map(|()| started.elapsed())
+                    .map_err(|e| e.to_string());
+                done(SaveDone {
+                    ticket,
+                    revision: model.revision,
+                    result,
+                });
+            })?;
+        Ok(Self {
+            queue,
+            thread: Some(thread),
+        })
+    }
+
+    /// Queue `model` for saving (replacing a queued older one); its ticket.
+    pub fn request(&self, model: Box<Model>) -> u64 {
+        let (lock, wake) = &*self.queue;
+        let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+        q.issued += 1;
+        let ticket = q.issued;
+        q.next = Some((ticket, model));
+        wake.notify_one();
+        ticket
+    }
+
+    /// Write what is queued, then stop the thread (blocks until it has).
+    pub fn finish(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        {
+            let (lock, wake) = &*self.queue;
+            let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+            q.closing = true;
+            wake.notify_one();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Saver {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+/// Which published revision may go out: a model waits for its save ticket.
+///
+/// The binary asks the [`Saver`] to save a revision and the session then asks to
+/// publish it; the message is held here until a save with that ticket or a later
+/// one has finished (durable before seen: a restarted operator resumes from a
+/// revision at least as new as any a remote holds). A newer model to publish
+/// replaces a held one. A failed save releases it too: the session then publishes
+/// the revision all the same, as before.
+#[derive(Debug)]
+pub struct PublishGate<M> {
+    requested: u64,
+    done: u64,
+    held: Option<(u64, M)>,
+}
+
+impl<M> Default for PublishGate<M> {
+    fn default() -> Self {
+        Self {
+            requested: 0,
+            done: 0,
+            held: None,
+        }
+    }
+}
+
+impl<M> PublishGate<M> {
+    /// A save was requested with this ticket.
+    pub fn save_requested(&mut self, ticket: u64) {
+        self.requested = self.requested.max(ticket);
+    }
+
+    /// A save with this ticket finished (all earlier tickets are finished too).
+    pub fn save_done(&mut self, ticket: u64) {
+        self.done = self.done.max(ticket);
+    }
+
+    /// `message` is to be published once the newest save requested so far is done.
+    pub fn publish(&mut self, message: M) {
+        self.held = Some((self.requested, message));
+    }
+
+    /// The held message, if its save is done.
+    pub fn release(&mut self) -> Option<M> {
+        match &self.held {
+            Some((ticket, _)) if *ticket <= self.done => self.held.take().map(|(_, m)| m),
+            _ => None,
+        }
+    }
+
+    /// Whether a save requested has not finished yet.
+    pub fn saving(&self) -> bool {
+        self.done < self.requested
+    }
+
+    /// Whether a message waits for its save.
+    pub fn holding(&self) -> bool {
+        self.held.is_some()
+    }
+}
+
 fn parent(path: &Path) -> &Path {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -263,6 +453,95 @@ mod tests {
         let moved = set_aside(&path, "bad", 1234).unwrap();
         assert_eq!(moved, dir.path().join("model.json.bad-1234-1"));
         assert!(!path.exists());
+    }
+
+    #[test]
+    fn saver_writes_the_newest_and_answers_every_ticket() {
+        use std::sync::mpsc;
+        let s = Settings::default();
+        let base = model(&s);
+        let at = |revision| {
+            let mut m = base.clone();
+            m.revision = revision;
+            Box::new(m)
+        };
+        // The first write blocks until released, so the next requests queue up.
+        let (release, gate) = mpsc::channel::<()>();
+        let (written_tx, written) = mpsc::channel::<u64>();
+        let (done_tx, done) = mpsc::channel::<SaveDone>();
+        let mut first = true;
+        let saver = Saver::spawn_with(
+            move |m: &Model| {
+                if std::mem::take(&mut first) {
+                    gate.recv().unwrap();
+                }
+                written_tx.send(m.revision).unwrap();
+                if m.revision == 4 {
+                    return Err(io::Error::other("disk full"));
+                }
+                Ok(())
+            },
+            move |d| done_tx.send(d).unwrap(),
+        )
+        .unwrap();
+        let mut gate_of = PublishGate::default();
+        let t1 = saver.request(at(1));
+        gate_of.save_requested(t1);
+        gate_of.publish("rev 1");
+        // Wait until the first write has started (it took the queued job).
+        while saver.queue.0.lock().unwrap().next.is_some() {
+            std::thread::yield_now();
+        }
+        for revision in 2..=3 {
+            gate_of.save_requested(saver.request(at(revision)));
+        }
+        gate_of.publish("rev 3");
+        assert!(gate_of.release().is_none(), "published before its save");
+        release.send(()).unwrap();
+        let d1 = done.recv().unwrap();
+        assert_eq!((d1.ticket, d1.revision), (1, 1));
+        assert!(d1.result.is_ok());
+        gate_of.save_done(d1.ticket);
+        // Revision 3 waits for its own save, not the one of revision 1.
+        assert!(gate_of.release().is_none());
+        let d3 = done.recv().unwrap();
+        assert_eq!(
+            (d3.ticket, d3.revision),
+            (3, 3),
+            "revision 2 was superseded"
+        );
+        gate_of.save_done(d3.ticket);
+        assert_eq!(gate_of.release(), Some("rev 3"));
+        assert!(!gate_of.saving() && !gate_of.holding());
+        // A failed save is answered too, with the reason.
+        let t4 = saver.request(at(4));
+        let d4 = done.recv().unwrap();
+        assert_eq!(d4.ticket, t4);
+        assert_eq!(d4.result.unwrap_err(), "disk full");
+        saver.finish();
+        assert_eq!(written.try_iter().collect::<Vec<_>>(), vec![1, 3, 4]);
+    }
+
+    #[test]
+    fn saver_writes_a_loadable_compact_file_and_finishes_the_queue() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.json");
+        let s = Settings::default();
+        let m = model(&s);
+        let (done_tx, done) = std::sync::mpsc::channel();
+        let saver = Saver::spawn(path.clone(), move |d| done_tx.send(d).unwrap()).unwrap();
+        let mut last = m.clone();
+        for revision in 1..=20 {
+            last.revision = revision;
+            saver.request(Box::new(last.clone()));
+        }
+        saver.finish();
+        let answers: Vec<SaveDone> = done.try_iter().collect();
+        assert_eq!(answers.last().map(|d| d.ticket), Some(20));
+        assert!(answers.iter().all(|d| d.result.is_ok()));
+        let text = fs::read_to_string(&path).unwrap();
+        assert!(!text.contains('\n'), "compact JSON");
+        assert_eq!(load(&path, &s).unwrap().unwrap(), last);
     }
 
     #[test]
