@@ -20,6 +20,7 @@ The memory figure (1 000 revisions) is `tests/bench_model_history.py`.
 import itertools
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -118,11 +119,16 @@ def late_joiner_sees(domain_id, tmp_path, reader_all_along):
             for n, demo in enumerate(demos, start=1):
                 user.publish_trajectory(demo.q, demo.dt, repeat=1, qos="humble", linger=0.3)
                 node.wait(lambda: len(node.learned()) >= n, 20, f"demonstration {n}")
+        # The last revision is saved, then published (at most model_publish_rate):
+        # wait until the file holds it, then for its publication.
+        newest = int(re.search(r"revision=(\d+)", node.learned()[-1]).group(1))
+        node.wait(lambda: node.model_file.exists() and json.loads(
+            node.model_file.read_text())["revision"] == newest, 20, "the last save")
         if early is not None:
-            early.wait_for(lambda v: len(v) >= 1 and v[-1].revision == json.loads(
-                node.model_file.read_text())["revision"], 10)
-        time.sleep(0.5)  # the last publication is on its way to no one / the early reader
-        newest = json.loads(node.model_file.read_text())["revision"]
+            assert early.wait_for(lambda v: v and v[-1].revision == newest, 10), \
+                [m.revision for m in early.values()]
+        else:
+            time.sleep(1.0)  # the publication, to no reader
 
         late_dp = rt.participant(domain_id)
         late = rt.Collector(rt.reader(late_dp, "/hsmm/model", rt.HsmmModel,

@@ -282,8 +282,10 @@ def kinesthetic_hotstab_equals_hsmm_learn(domain):
         assert any(on <= at <= off + slack for on, off in intervals), \
             f"model revision {m.revision} arrived outside every demonstration"
     assert all(at < idle_from for at, _ in received), "a model came while idle"
-    # Exactly the node's publications, revisions growing.
-    assert len(received) == int(stats["publications"]), (len(received), stats)
+    # Exactly the node's publications (the models it handed to DDS: a revision
+    # still waiting for its save when a newer one comes is replaced), revisions growing.
+    assert len(received) == int(stats["models_sent"]), (len(received), stats)
+    assert int(stats["models_sent"]) <= int(stats["publications"]), stats
     revisions = [m.revision for _, m in received]
     assert revisions == sorted(set(revisions))
     # Rate-limited while running (2 Hz), and always one at the end.

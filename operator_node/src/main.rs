@@ -276,6 +276,7 @@ async fn serve(
         path: path.to_path_buf(),
         saver,
         gate: PublishGate::default(),
+        models_sent: 0,
     };
 
     loop {
@@ -359,6 +360,7 @@ async fn serve(
         joint_states = s.joint_states,
         dropped = ?s.dropped,
         publications = s.publications,
+        models_sent = link.models_sent,
         saves = s.saves,
         "stopped"
     );
@@ -380,6 +382,9 @@ struct Link {
     saver: Saver,
     /// Models to publish, each waiting for its save.
     gate: PublishGate<Box<Model>>,
+    /// Model messages handed to DDS (fewer than the session's publications when
+    /// a newer revision replaced one still waiting for its save or a send window).
+    models_sent: u64,
 }
 
 impl Link {
@@ -460,7 +465,7 @@ impl Link {
             return;
         };
         match self.model_pub.publish(msg) {
-            Ok(()) => {}
+            Ok(()) => self.models_sent += 1,
             Err(WriteError::WouldBlock { data }) => self.pending_model = Some(data),
             Err(e) => error!("cannot publish the model: {e}"),
         }
