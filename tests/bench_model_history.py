@@ -17,7 +17,8 @@ demonstration is a new model revision, saved then published before the next
 demonstration goes out (paced by the model file), on the latched topic with no
 reader of it (`--with-reader`: a depth-1 reader all along). VmRSS is read from /proc
 every `--every` revisions. Then a late reader asking for 10 samples of history
-reports the revisions it got. Heartbeats (`/teleop/heartbeat`, nominally every
+reports the revisions it got (`NODE_RUST_LOG` sets the node's RUST_LOG, `--log` keeps its
+output). Heartbeats (`/teleop/heartbeat`, nominally every
 50 ms) are timed on arrival from the first demonstration to the last one learned:
 the longest gap and the 99th percentile. Printed: the samples, then a JSON summary.
 """
