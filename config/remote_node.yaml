@@ -57,6 +57,18 @@ remote_node:
     max_stay: 60.0
     max_states: 512
 
+    # Bounded work for any model: models with a dt below min_dt (s), a stay
+    # longer than max_stay (s) or duration tables of more than
+    # max_duration_cells (K * d_max) are refused; plans are at most
+    # max_plan_steps long; one computation on the control loop does at most
+    # max_loop_work forward-variable cell updates (window or plan shortened);
+    # a preparation longer than max_prepare_time (s) is abandoned.
+    min_dt: 0.001
+    max_duration_cells: 1000000
+    max_plan_steps: 60000
+    max_loop_work: 10000000
+    max_prepare_time: 10.0
+
     # Limits on top of Baxter's position and velocity limits (baxter crate):
     # acceleration (rad/s^2, s0 ... w2), a fraction of the velocity limits, a
     # margin (rad) kept from the position limits.

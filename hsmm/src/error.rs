@@ -81,6 +81,9 @@ pub enum ModelError {
         field: &'static str,
         state: Option<usize>,
     },
+    /// Well formed, but beyond what the consumer's [`crate::Limits`] allow.
+    #[error("outside the limit {limit}: {detail}")]
+    OutsideLimit { limit: &'static str, detail: String },
 }
 
 fn state_suffix(state: Option<usize>) -> String {

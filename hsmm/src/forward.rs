@@ -167,25 +167,56 @@ impl Chain {
     }
 
     /// `P(the task ends in state g | the current stay is of state i)`, as a
-    /// `K × K` matrix (column `g` is zero unless `g` is an end state), from
-    /// `h_ig = τ_i [i = g] + (1 − τ_i) Σ_j a_ij h_jg`, iterated to convergence.
+    /// `K × K` matrix (column `g` is zero unless `g` is an end state), the
+    /// solution of `h_ig = τ_i [i = g] + (1 − τ_i) Σ_j a_ij h_jg`.
+    ///
+    /// Solved directly, `O(K³)` whatever the chain: iterating the equation to
+    /// convergence takes as many sweeps as the chain takes to mix, which for a
+    /// valid but slow-mixing model (long cycles with tiny exits) is unbounded.
+    /// States from which no end state can be reached have `h_i· = 0`; on the
+    /// others `I − diag(1 − τ) A` is invertible (every such state leaks mass to
+    /// an ending), and the system is solved by LU.
     pub fn absorption(&self) -> DMatrix<f64> {
         let k = self.k;
         let mut h = DMatrix::<f64>::zeros(k, k);
         let ends: Vec<usize> = (0..k).filter(|&g| self.is_end_state(g)).collect();
-        for _ in 0..100_000 {
-            let mut change: f64 = 0.0;
+        if ends.is_empty() {
+            return h;
+        }
+        // States that can reach an end state: backwards from the ends.
+        let mut live = vec![false; k];
+        let mut stack = ends.clone();
+        for &g in &ends {
+            live[g] = true;
+        }
+        while let Some(j) = stack.pop() {
             for i in 0..k {
-                for &g in &ends {
-                    let own = if i == g { self.end[i] } else { 0.0 };
-                    let moving: f64 = (0..k).map(|j| self.transition(i, j) * h[(j, g)]).sum();
-                    let v: f64 = own + (1.0 - self.end[i]) * moving;
-                    change = change.max((v - h[(i, g)]).abs());
-                    h[(i, g)] = v;
+                if !live[i] && self.transition(i, j) > 0.0 {
+                    live[i] = true;
+                    stack.push(i);
                 }
             }
-            if change < 1e-13 {
-                break;
+        }
+        let index: Vec<usize> = (0..k).filter(|&i| live[i]).collect();
+        let n = index.len();
+        let m = DMatrix::from_fn(n, n, |r, c| {
+            let (i, j) = (index[r], index[c]);
+            let own = if r == c { 1.0 } else { 0.0 };
+            own - (1.0 - self.end[i]) * self.transition(i, j)
+        });
+        let b = DMatrix::from_fn(n, ends.len(), |r, c| {
+            if index[r] == ends[c] {
+                self.end[ends[c]]
+            } else {
+                0.0
+            }
+        });
+        let Some(x) = m.lu().solve(&b) else {
+            return h;
+        };
+        for (r, &i) in index.iter().enumerate() {
+            for (c, &g) in ends.iter().enumerate() {
+                h[(i, g)] = x[(r, c)].clamp(0.0, 1.0);
             }
         }
         h

@@ -8,6 +8,8 @@
 //!
 //! # Layout
 //! - [`model`]: `θ*`, the learned model, and its validation ([`Model::validate`]).
+//! - [`bounds`]: work limits ([`Limits`], [`Model::validate_within`]): what a
+//!   model may cost its consumer.
 //! - [`file`]: the model's JSON format.
 //! - [`learner`]: Algorithm 1, the online learner (DP-means + MAP updates,
 //!   transition, start and duration statistics).
@@ -19,6 +21,7 @@
 //!   rollouts.
 //! - [`map`]: affine maps of a model (mirroring onto another arm).
 
+pub mod bounds;
 pub mod duration;
 pub mod error;
 pub mod file;
@@ -29,6 +32,7 @@ pub mod lqr;
 pub mod map;
 pub mod model;
 
+pub use bounds::Limits;
 pub use duration::{DurationModel, DurationSettings};
 pub use error::{GenerateError, LearnError, LqrError, MapError, ModelError};
 pub use file::FileError;

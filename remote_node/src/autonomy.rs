@@ -200,7 +200,15 @@ impl Plan {
             None => inferred,
         };
         let dt = model.model.dt;
-        let steps = ((settings.horizon / dt).ceil() as usize).max(1);
+        // Bounded by construction: at most max_plan_steps, and a deterministic
+        // plan (a forward-variable step each) at most what fits in max_loop_work.
+        let mut steps = settings.plan_steps(dt);
+        if settings.generation == Generation::Deterministic {
+            let d_max = model.generator.chain().durations().d_max();
+            steps = steps
+                .min(settings.loop_steps(model.model.state_count(), d_max))
+                .max(1);
+        }
         let start = Start::Situation(situation);
         let generator = &model.generator;
         let generate = |goal: Option<usize>, rng: &mut R| match settings.generation {

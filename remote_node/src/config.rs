@@ -116,6 +116,21 @@ pub struct RemoteParams {
     pub max_stay: f64,
     /// Models with more states are refused.
     pub max_states: usize,
+    /// Models with a smaller `dt` (seconds) are refused.
+    pub min_dt: f64,
+    /// Models whose duration tables would hold more cells (`K·d_max`) are refused.
+    pub max_duration_cells: usize,
+    /// Most steps of a generated motion: the horizon is cut to it.
+    pub max_plan_steps: usize,
+    /// Most work of one computation on the control loop (a situation estimate,
+    /// a deterministic plan), in forward-variable cell updates
+    /// (`K·d_max + K²` a step): the window or the plan is shortened to fit, and a
+    /// model of which not even one step fits is refused.
+    pub max_loop_work: usize,
+    /// Longest a model's preparation (mapping, duration tables, gains,
+    /// absorption) may take, seconds; a longer one is abandoned and the model
+    /// refused.
+    pub max_prepare_time: f64,
     /// Acceleration limits, rad/s², `s0 … w2`.
     pub acceleration_limits: Vec<f64>,
     /// Fraction of Baxter's velocity limits the reference may use, in (0, 1].
@@ -173,6 +188,11 @@ impl Default for RemoteParams {
             min_duration_spread: 0.2,
             max_stay: 60.0,
             max_states: 512,
+            min_dt: 1e-3,
+            max_duration_cells: 1_000_000,
+            max_plan_steps: 60_000,
+            max_loop_work: 10_000_000,
+            max_prepare_time: 10.0,
             acceleration_limits: vec![2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
             velocity_scale: 1.0,
             position_margin: 0.0,
@@ -267,6 +287,13 @@ pub struct Settings {
     /// Seconds.
     pub max_stay: f64,
     pub max_states: usize,
+    /// What a model may cost (`min_dt`, `max_stay`, `max_states`,
+    /// `max_duration_cells`), checked before it is prepared.
+    pub model_limits: hsmm::Limits,
+    pub max_plan_steps: usize,
+    pub max_loop_work: usize,
+    /// ns.
+    pub max_prepare_time: Nanos,
     pub limits: Limits,
     pub settle_velocity: f64,
     pub settle_position: f64,
@@ -274,12 +301,32 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// The duration model settings for a model with period `dt`.
-    pub fn durations(&self, dt: f64) -> DurationSettings {
+    /// The duration model settings for a model with period `dt` and `k` states:
+    /// `d_max` capped so that the tables stay within `max_stay` and
+    /// `max_duration_cells` whatever the model ([`hsmm::Limits::d_max_cap`]).
+    pub fn durations(&self, dt: f64, k: usize) -> DurationSettings {
         DurationSettings {
             min_variance: self.min_duration_variance,
-            max_duration: ((self.max_stay / dt).ceil() as usize).max(1),
+            max_duration: self.model_limits.d_max_cap(dt, k),
         }
+    }
+
+    /// Steps of one plan for a model with period `dt`: `ceil(horizon/dt)`, at
+    /// most `max_plan_steps`.
+    pub fn plan_steps(&self, dt: f64) -> usize {
+        let steps = (self.horizon / dt).ceil();
+        if steps.is_finite() && steps < self.max_plan_steps as f64 {
+            (steps as usize).max(1)
+        } else {
+            self.max_plan_steps
+        }
+    }
+
+    /// How many steps of the forward variable (`K·d_max + K²` cell updates each)
+    /// fit in `max_loop_work`.
+    pub fn loop_steps(&self, k: usize, d_max: usize) -> usize {
+        let per_step = k.saturating_mul(d_max).saturating_add(k.saturating_mul(k));
+        self.max_loop_work / per_step.max(1)
     }
 }
 
@@ -352,6 +399,22 @@ impl RemoteParams {
         if self.max_states == 0 {
             return Err(bad("max_states", "0: allow at least one state"));
         }
+        let model_limits = hsmm::Limits {
+            min_dt: positive("min_dt", self.min_dt)?,
+            max_stay: positive("max_stay", self.max_stay)?,
+            max_states: self.max_states,
+            max_duration_cells: self.max_duration_cells,
+        };
+        if self.max_duration_cells == 0 {
+            return Err(bad("max_duration_cells", "0: allow at least one cell"));
+        }
+        if self.max_plan_steps == 0 {
+            return Err(bad("max_plan_steps", "0: allow at least one step"));
+        }
+        if self.max_loop_work == 0 {
+            return Err(bad("max_loop_work", "0: allow some work"));
+        }
+        let max_prepare_time = positive("max_prepare_time", self.max_prepare_time)?;
         if !(0.0..=1.0).contains(&self.min_duration_spread) {
             return Err(bad(
                 "min_duration_spread",
@@ -396,6 +459,10 @@ impl RemoteParams {
             min_duration_spread: self.min_duration_spread,
             max_stay: positive("max_stay", self.max_stay)?,
             max_states: self.max_states,
+            model_limits,
+            max_plan_steps: self.max_plan_steps,
+            max_loop_work: self.max_loop_work,
+            max_prepare_time: secs_to_nanos(max_prepare_time),
             limits,
             settle_velocity: positive("settle_velocity", self.settle_velocity)?,
             settle_position: positive("settle_position", self.settle_position)?,
@@ -516,6 +583,11 @@ mod tests {
                 "min_duration_spread",
                 Box::new(|p| p.min_duration_spread = 2.0),
             ),
+            ("min_dt", Box::new(|p| p.min_dt = 0.0)),
+            ("max_duration_cells", Box::new(|p| p.max_duration_cells = 0)),
+            ("max_plan_steps", Box::new(|p| p.max_plan_steps = 0)),
+            ("max_loop_work", Box::new(|p| p.max_loop_work = 0)),
+            ("max_prepare_time", Box::new(|p| p.max_prepare_time = -1.0)),
         ];
         for (key, change) in cases {
             let mut p = RemoteParams::default();

@@ -232,7 +232,11 @@ impl RemoteController {
     /// The cheap checks of a model message (valid, not older than the model in
     /// use): the model to prepare, or `None` for the revision in use.
     pub fn screen_model(&self, msg: &HsmmModel) -> Result<Option<hsmm::Model>, ModelRejected> {
-        self.models.screen(msg)
+        let model = self.models.screen(msg)?;
+        if let Some(m) = &model {
+            crate::model_cache::check_limits(m, &self.settings)?;
+        }
+        Ok(model)
     }
 
     /// A model prepared off the loop ([`crate::model_cache::prepare`]) becomes
@@ -525,19 +529,27 @@ impl RemoteController {
         self.status_due_to_change = true;
     }
 
-    fn window(&self, dt: f64) -> Vec<Vec<f64>> {
-        self.history.resampled(
-            secs_to_nanos(dt),
+    /// The arm's recent samples at the model's `dt`, the latest as many as fit
+    /// in half of `max_loop_work` (an explicit goal estimates twice).
+    fn window(&self, model: &crate::PreparedModel) -> Vec<Vec<f64>> {
+        let mut window = self.history.resampled(
+            secs_to_nanos(model.model.dt),
             secs_to_nanos(self.settings.situation_window),
             self.settings.feedback_max_age,
-        )
+        );
+        let d_max = model.generator.chain().durations().d_max();
+        let fit = (self.settings.loop_steps(model.model.state_count(), d_max) / 2).max(1);
+        if window.len() > fit {
+            window.drain(..window.len() - fit);
+        }
+        window
     }
 
     fn make_plan(&mut self, now: Nanos) {
         let Some(model) = self.models.current().cloned() else {
             return;
         };
-        let window = self.window(model.model.dt);
+        let window = self.window(&model);
         match Plan::new(
             model,
             &window,
@@ -567,7 +579,7 @@ impl RemoteController {
         let Some(model) = self.models.current().cloned() else {
             return;
         };
-        let window = self.window(model.model.dt);
+        let window = self.window(&model);
         let Ok((situation, inferred)) = infer_goal(&model, &window) else {
             return;
         };

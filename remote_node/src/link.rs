@@ -8,12 +8,13 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use futures::StreamExt;
 use msgs::{qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, Time};
-use remote_node::model_cache::prepare;
+use remote_node::model_cache::{prepare_cancellable, Cancel};
 use remote_node::{
     Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
     RemoteParams, Settings,
 };
 use ros2_client::{Node, Publisher, WriteError};
+use rosnode::escape;
 use tracing::{debug, info, warn};
 
 /// Counts for the last log line.
@@ -66,9 +67,8 @@ pub async fn serve(
     let mut model_stream = pin!(models.async_stream());
     let mut goal_stream = pin!(goals.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
-    // A model being prepared off the loop, and the batch that came in meanwhile.
+    // A model being prepared off the loop (a newer one supersedes it).
     let mut preparing: Option<Preparation> = None;
-    let mut queued: Option<Vec<HsmmModel>> = None;
 
     loop {
         let t = now();
@@ -123,30 +123,48 @@ pub async fn serve(
                     while let Ok(Some((msg, _))) = models.take() {
                         batch.push(msg);
                     }
-                    match &preparing {
-                        Some(_) => queued = Some(batch),
-                        None => preparing = start_preparing(&controller, batch, &mut stats),
+                    if let Some(job) = start_preparing(&controller, batch, preparing.as_ref(), &mut stats) {
+                        if let Some(old) = preparing.replace(job) {
+                            // Superseded: it stops at its next stage; its result is dropped.
+                            old.cancel.cancel();
+                            debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
+                        }
                     }
                 }
                 Err(e) => warn!("model message not decoded: {e}"),
             },
             Some(done) = async {
                 match &mut preparing {
-                    Some(job) => Some(job.await),
+                    Some(job) => {
+                        let deadline = tokio::time::sleep_until(job.deadline.into());
+                        tokio::select! {
+                            r = &mut job.handle => Some(Some(r)),
+                            _ = deadline => Some(None),
+                        }
+                    }
                     None => std::future::pending().await,
                 }
             } => {
-                preparing = None;
+                let job = preparing.take();
                 match done {
-                    Ok(Ok(prepared)) => install(&mut controller, prepared, now(), &mut stats),
-                    Ok(Err(e)) => {
+                    Some(Ok(Ok(prepared))) => install(&mut controller, prepared, now(), &mut stats),
+                    Some(Ok(Err(e))) => {
                         stats.models_rejected += 1;
-                        warn!("model rejected, keeping the model in use: {e}");
+                        if let Some(n) = warnings.allow("model_rejected", now()) {
+                            warn!(held_back = n, "model rejected, keeping the model in use: {}", escape(&e.to_string()));
+                        }
                     }
-                    Err(e) => warn!("model preparation failed: {e}"),
-                }
-                if let Some(batch) = queued.take() {
-                    preparing = start_preparing(&controller, batch, &mut stats);
+                    Some(Err(e)) => warn!("model preparation failed: {e}"),
+                    None => if let Some(job) = job {
+                        // Over max_prepare_time: stopped at its next stage, refused.
+                        job.cancel.cancel();
+                        stats.models_rejected += 1;
+                        warn!(
+                            model_id = %escape(&job.model_id),
+                            revision = job.revision,
+                            "model refused: its preparation took longer than max_prepare_time"
+                        );
+                    },
                 }
             },
             Some(r) = goal_stream.next() => match r {
@@ -160,6 +178,10 @@ pub async fn serve(
             _ = &mut shutdown => break,
         }
     }
+    if let Some(job) = preparing.take() {
+        // Not waited for: the runtime is shut down with a 100 ms timeout.
+        job.cancel.cancel();
+    }
     info!(
         commands = stats.commands,
         statuses = stats.statuses,
@@ -172,19 +194,32 @@ pub async fn serve(
 }
 
 /// A model being mapped and prepared on a blocking thread.
-type Preparation = tokio::task::JoinHandle<Result<PreparedModel, ModelRejected>>;
+struct Preparation {
+    handle: tokio::task::JoinHandle<Result<PreparedModel, ModelRejected>>,
+    cancel: Cancel,
+    model_id: String,
+    revision: u64,
+    /// Abandoned (cancelled, the model refused) after this.
+    deadline: Instant,
+}
 
 /// Screens a batch of model messages, highest revision first (of the model_id
-/// received last), and starts preparing the first that passes; a duplicate or
-/// a stale one ends the batch, an invalid one is reported and the next is tried.
+/// received last), and starts preparing the first that passes and is newer
+/// than the one being prepared (if any); a duplicate or a stale one ends the
+/// batch, an invalid one is reported and the next is tried.
 fn start_preparing(
     controller: &RemoteController,
     mut batch: Vec<HsmmModel>,
+    running: Option<&Preparation>,
     stats: &mut Stats,
 ) -> Option<Preparation> {
     let newest_id = batch.last().map(|m| m.model_id.clone()).unwrap_or_default();
     batch.sort_by_key(|m| (m.model_id != newest_id, std::cmp::Reverse(m.revision)));
     for (i, msg) in batch.iter().enumerate() {
+        if running.is_some_and(|r| r.model_id == msg.model_id && msg.revision <= r.revision) {
+            // Not newer than the one being prepared: nothing to do.
+            return None;
+        }
         match controller.screen_model(msg) {
             Ok(Some(model)) => {
                 if batch.len() > i + 1 {
@@ -194,17 +229,26 @@ fn start_preparing(
                     );
                 }
                 let settings = controller.settings().clone();
-                return Some(tokio::task::spawn_blocking(move || {
-                    prepare(model, &settings)
-                }));
+                let cancel = Cancel::new();
+                let token = cancel.clone();
+                let deadline = Instant::now() + Duration::from_nanos(settings.max_prepare_time);
+                return Some(Preparation {
+                    model_id: msg.model_id.clone(),
+                    revision: msg.revision,
+                    handle: tokio::task::spawn_blocking(move || {
+                        prepare_cancellable(model, &settings, &token)
+                    }),
+                    cancel,
+                    deadline,
+                });
             }
             Ok(None) => return None,
             Err(e) => {
                 stats.models_rejected += 1;
                 warn!(
-                    model_id = %msg.model_id,
+                    model_id = %escape(&msg.model_id),
                     revision = msg.revision,
-                    "model rejected, keeping the model in use: {e}"
+                    "model rejected, keeping the model in use: {}", escape(&e.to_string())
                 );
                 if matches!(e, ModelRejected::Stale { .. }) {
                     return None;
@@ -228,12 +272,15 @@ fn install(
             states,
         }) => {
             stats.models_accepted += 1;
-            info!(%model_id, revision, states, "model in use");
+            info!(model_id = %escape(&model_id), revision, states, "model in use");
         }
         Ok(ModelUpdate::Duplicate) => {}
         Err(e) => {
             stats.models_rejected += 1;
-            warn!("model rejected, keeping the model in use: {e}");
+            warn!(
+                "model rejected, keeping the model in use: {}",
+                escape(&e.to_string())
+            );
         }
     }
 }

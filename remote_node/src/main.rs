@@ -100,8 +100,10 @@ fn run() -> Result<()> {
         r
     });
     // The spinner goes with the runtime, before the node and the context, so that
-    // peers see the node leave.
-    drop(runtime);
+    // peers see the node leave. A model preparation still running on a blocking
+    // thread (cancelled, it stops at its next stage) is not waited for beyond
+    // 100 ms: SIGTERM is never held up by a model.
+    runtime.shutdown_timeout(std::time::Duration::from_millis(100));
     drop(node);
     drop(context);
     result

@@ -8,10 +8,20 @@
 //! - it is not an older revision of the model in use (same `model_id`); the same
 //!   revision again is a harmless duplicate (DDS may redeliver it);
 //! - its dimensions are the operator arm's joints, in order;
-//! - it has at most `max_states` states;
+//! - it is within the work limits (`min_dt`, `max_stay`, `max_states`,
+//!   `max_duration_cells`: [`hsmm::Model::validate_within`]), checked before
+//!   anything is prepared;
 //! - mapped onto the remote arm (`μ' = Mμ + b`, `Σ' = MΣMᵀ`) it is still valid,
-//!   and the duration tables and every state's Riccati equation can be built.
+//!   and the duration tables and every state's Riccati equation can be built;
+//! - one step of its forward variable fits in `max_loop_work`.
+//!
+//! Every cost of the preparation is bounded by construction: the duration
+//! tables by `d_max ≤ min(max_stay/dt, max_duration_cells/K)`, the absorption
+//! probabilities by one `O(K³)` solve, the gains by `K` Riccati iterations of
+//! at most 200 steps. A [`Cancel`] token stops it between stages (a newer
+//! revision came in, the time limit passed, the node is shutting down).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use hsmm::{GenerateError, Generator, LqrError, MapError, Model, Tracker};
@@ -92,9 +102,13 @@ pub enum ModelRejected {
         expected: Vec<String>,
         found: Vec<String>,
     },
-    /// More states than the node accepts.
-    #[error("model has {count} states, more than max_states = {max}")]
-    TooManyStates { count: usize, max: usize },
+    /// Beyond the work limits (`min_dt`, `max_stay`, `max_states`,
+    /// `max_duration_cells`, `max_loop_work`).
+    #[error("model refused: {0}")]
+    OutsideLimits(hsmm::ModelError),
+    /// The preparation was cancelled (superseded, too slow, shutting down).
+    #[error("preparation cancelled: {0}")]
+    Cancelled(&'static str),
     /// Mapping onto the remote arm failed.
     #[error("cannot map the model onto the remote arm: {0}")]
     Map(#[from] MapError),
@@ -119,20 +133,61 @@ pub enum ModelUpdate {
     Duplicate,
 }
 
-/// Checks, maps and prepares a valid model (no revision check).
-pub fn prepare(model: Model, settings: &Settings) -> Result<PreparedModel, ModelRejected> {
+/// A flag that stops a preparation between its stages; clones share it.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    /// A token not yet cancelled.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Stops the preparation at its next stage.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether [`Cancel::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    fn check(&self, stage: &'static str) -> Result<(), ModelRejected> {
+        if self.is_cancelled() {
+            Err(ModelRejected::Cancelled(stage))
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// The checks that cost nothing to speak of: the operator arm's joints, the
+/// work limits.
+pub fn check_limits(model: &Model, settings: &Settings) -> Result<(), ModelRejected> {
     if model.dimension_names != settings.operator_joint_names {
         return Err(ModelRejected::WrongJoints {
             expected: settings.operator_joint_names.clone(),
-            found: model.dimension_names,
+            found: model.dimension_names.clone(),
         });
     }
-    if model.state_count() > settings.max_states {
-        return Err(ModelRejected::TooManyStates {
-            count: model.state_count(),
-            max: settings.max_states,
-        });
-    }
+    model
+        .validate_within(&settings.model_limits, settings.min_duration_variance)
+        .map_err(ModelRejected::OutsideLimits)
+}
+
+/// Checks, maps and prepares a valid model (no revision check).
+pub fn prepare(model: Model, settings: &Settings) -> Result<PreparedModel, ModelRejected> {
+    prepare_cancellable(model, settings, &Cancel::new())
+}
+
+/// [`prepare`], stopped between stages when `cancel` is set.
+pub fn prepare_cancellable(
+    model: Model,
+    settings: &Settings,
+    cancel: &Cancel,
+) -> Result<PreparedModel, ModelRejected> {
+    check_limits(&model, settings)?;
     let mut mapped = model.map(&settings.map)?;
     // Duration floor: σ^D_i ≥ spread·μ^D_i (and σ²^D_i ≥ min_duration_variance in
     // the duration model), so that a state seen once does not pin its duration to
@@ -144,12 +199,29 @@ pub fn prepare(model: Model, settings: &Settings) -> Result<PreparedModel, Model
     {
         *var = var.max((settings.min_duration_spread * mean).powi(2));
     }
-    let generator = Generator::new(&mapped, settings.durations(mapped.dt))?;
+    cancel.check("before the duration tables")?;
+    let k = mapped.state_count();
+    let generator = Generator::new(&mapped, settings.durations(mapped.dt, k))?;
+    let d_max = generator.chain().durations().d_max();
+    if settings.loop_steps(k, d_max) == 0 {
+        return Err(ModelRejected::OutsideLimits(
+            hsmm::ModelError::OutsideLimit {
+                limit: "max_loop_work",
+                detail: format!(
+                "one step of the forward variable is {k}·{d_max} + {k}² cell updates, more than {}",
+                settings.max_loop_work
+            ),
+            },
+        ));
+    }
+    cancel.check("before the gains")?;
     // The gains of eq. (3) for the control period, which need not be the model's dt.
     let mut for_control = mapped.clone();
     for_control.dt = settings.period_secs;
     let tracker = Tracker::new(&for_control, settings.lqr)?;
+    cancel.check("before the absorption probabilities")?;
     let absorption = generator.chain().absorption();
+    cancel.check("at the end")?;
     Ok(PreparedModel {
         model: mapped,
         generator,

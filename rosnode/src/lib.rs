@@ -6,6 +6,7 @@
 //! - [`params`]: ROS 2 parameter files (`node: ros__parameters: {...}`) merged with
 //!   `-p` overrides and command-line flags, deserialised into a typed settings struct
 //!   with errors that name the key.
+//! - [`text`]: [`escape`], untrusted strings made safe for one log line.
 //! - [`topics`]: publishers and subscriptions of typed messages, errors naming the
 //!   topic, non-blocking reliable writers.
 //! - [`shutdown_signal`], [`init_tracing`]: the rest of a node's start-up;
@@ -14,11 +15,13 @@
 
 pub mod args;
 pub mod params;
+pub mod text;
 pub mod topics;
 
 pub use args::{split_args, ArgsError, RosArgs};
 pub use msgs::context::{domain_id_from_env, parse_domain_id, DomainIdError};
 pub use params::{ParamError, Parameters};
+pub use text::escape;
 
 /// Ends a node's `main`: on an error, one line `<node>: error: <what>` (the whole
 /// cause chain, `{:#}`) on standard error and exit status 1.
