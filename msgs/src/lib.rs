@@ -10,6 +10,8 @@
 //!   [`ros2_client::Message`] and [`RosMessage`] (its ROS type name).
 //! - [`convert`]: `HsmmModel` ↔ `hsmm::Model`; a message that does not describe a
 //!   valid model is an error, never a half-built model.
+//! - [`link_check`]: the heartbeat's `frame_id` (operator session, model id)
+//!   and header stamps checked against the node's clock.
 //! - [`qos`]: the QoS profiles (ROS default, latched, sensor, command).
 //! - [`context`]: `ROS_DOMAIN_ID` and a `Context` for a domain id.
 //! - [`topics`]: default topic names.
@@ -26,6 +28,7 @@ pub mod builtin_interfaces;
 pub mod context;
 pub mod convert;
 pub mod hsmm_msgs;
+pub mod link_check;
 mod message;
 pub mod qos;
 pub mod sensor_msgs;
@@ -42,6 +45,7 @@ pub use context::{
 };
 pub use convert::{model_to_message, ConvertError};
 pub use hsmm_msgs::{HsmmModel, RemoteStatus};
+pub use link_check::{check_stamp, HeartbeatFrame, StampError};
 pub use message::RosMessage;
 pub use sensor_msgs::JointState;
 pub use std_msgs::{Bool, Header, Int32};

@@ -131,6 +131,16 @@ pub struct RemoteParams {
     /// absorption) may take, seconds; a longer one is abandoned and the model
     /// refused.
     pub max_prepare_time: f64,
+    /// The operator session to follow (the first part of its heartbeat's
+    /// `frame_id`); empty: pair with the first session heard.
+    pub operator_session: String,
+    /// Seconds the paired session must be silent before another may pair; 0:
+    /// never (only a restart or `operator_session` changes the pairing).
+    pub pairing_timeout: f64,
+    /// Joint states (and teleop commands) whose header stamp is further than
+    /// this (seconds) from the node's clock are dropped and counted (a zero
+    /// stamp is taken as "no time" and not checked).
+    pub max_stamp_skew: f64,
     /// Acceleration limits, rad/s², `s0 … w2`.
     pub acceleration_limits: Vec<f64>,
     /// Fraction of Baxter's velocity limits the reference may use, in (0, 1].
@@ -193,6 +203,9 @@ impl Default for RemoteParams {
             max_plan_steps: 60_000,
             max_loop_work: 10_000_000,
             max_prepare_time: 10.0,
+            operator_session: String::new(),
+            pairing_timeout: 3.0,
+            max_stamp_skew: 2.0,
             acceleration_limits: vec![2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
             velocity_scale: 1.0,
             position_margin: 0.0,
@@ -294,6 +307,12 @@ pub struct Settings {
     pub max_loop_work: usize,
     /// ns.
     pub max_prepare_time: Nanos,
+    /// `None`: pair with the first session heard.
+    pub operator_session: Option<String>,
+    /// ns; 0: never re-pair.
+    pub pairing_timeout: Nanos,
+    /// ns.
+    pub max_stamp_skew: Nanos,
     pub limits: Limits,
     pub settle_velocity: f64,
     pub settle_position: f64,
@@ -415,6 +434,16 @@ impl RemoteParams {
             return Err(bad("max_loop_work", "0: allow some work"));
         }
         let max_prepare_time = positive("max_prepare_time", self.max_prepare_time)?;
+        let pairing_timeout = non_negative("pairing_timeout", self.pairing_timeout)?;
+        let max_stamp_skew = positive("max_stamp_skew", self.max_stamp_skew)?;
+        if self.operator_session.contains(';')
+            || self.operator_session.chars().any(char::is_control)
+        {
+            return Err(bad(
+                "operator_session",
+                "a session id has no ';' and no control characters",
+            ));
+        }
         if !(0.0..=1.0).contains(&self.min_duration_spread) {
             return Err(bad(
                 "min_duration_spread",
@@ -463,6 +492,10 @@ impl RemoteParams {
             max_plan_steps: self.max_plan_steps,
             max_loop_work: self.max_loop_work,
             max_prepare_time: secs_to_nanos(max_prepare_time),
+            operator_session: (!self.operator_session.is_empty())
+                .then(|| self.operator_session.clone()),
+            pairing_timeout: secs_to_nanos(pairing_timeout),
+            max_stamp_skew: secs_to_nanos(max_stamp_skew),
             limits,
             settle_velocity: positive("settle_velocity", self.settle_velocity)?,
             settle_position: positive("settle_position", self.settle_position)?,
@@ -588,6 +621,12 @@ mod tests {
             ("max_plan_steps", Box::new(|p| p.max_plan_steps = 0)),
             ("max_loop_work", Box::new(|p| p.max_loop_work = 0)),
             ("max_prepare_time", Box::new(|p| p.max_prepare_time = -1.0)),
+            ("pairing_timeout", Box::new(|p| p.pairing_timeout = -1.0)),
+            ("max_stamp_skew", Box::new(|p| p.max_stamp_skew = 0.0)),
+            (
+                "operator_session",
+                Box::new(|p| p.operator_session = "a;b".into()),
+            ),
         ];
         for (key, change) in cases {
             let mut p = RemoteParams::default();

@@ -42,6 +42,7 @@ use crate::feedback::{pick, History, InputError};
 use crate::limits::Reference;
 use crate::model_cache::{ModelCache, ModelRejected, ModelUpdate};
 use crate::output::{Command, Mode, Status};
+use crate::pairing::{Foreign, Heard, Pairing};
 use crate::time::{nanos_to_secs, secs_to_nanos, Nanos};
 
 /// Most control periods one late tick integrates.
@@ -63,6 +64,15 @@ pub enum Event {
     PlanFailed { at: Nanos, error: PlanError },
     /// The arm was too far from the reference; the reference restarted from it.
     Resynced { at: Nanos, error: f64 },
+    /// The remote paired with an operator session ([`crate::pairing`]).
+    Paired {
+        at: Nanos,
+        session: String,
+        model_id: Option<String>,
+        previous: Option<String>,
+        /// The model in use was not the new session's and was dropped.
+        dropped_model: bool,
+    },
 }
 
 /// A `/remote/goal` value that cannot be used.
@@ -89,6 +99,7 @@ struct TeleopTarget {
 pub struct RemoteController {
     settings: Settings,
     models: ModelCache,
+    pairing: Pairing,
     rng: ChaCha8Rng,
     mode: Mode,
     status_due_to_change: bool,
@@ -119,6 +130,7 @@ impl RemoteController {
             rng: ChaCha8Rng::seed_from_u64(settings.seed),
             goal_request: settings.goal,
             models: ModelCache::default(),
+            pairing: Pairing::new(settings.operator_session.clone(), settings.pairing_timeout),
             mode: Mode::Waiting,
             status_due_to_change: false,
             events: VecDeque::new(),
@@ -163,8 +175,48 @@ impl RemoteController {
 
     // ------------------------------------------------------------------ inputs
 
-    /// A heartbeat arrived.
+    /// A heartbeat of the anonymous session (`frame_id` empty): see
+    /// [`handle_heartbeat_from`](Self::handle_heartbeat_from).
     pub fn handle_heartbeat(&mut self, now: Nanos) {
+        let _ = self.handle_heartbeat_from(now, "");
+    }
+
+    /// A heartbeat with `frame_id` (`"<session>;<model_id>"`): it keeps the link
+    /// alive only if it is from the paired session ([`crate::pairing`]), and may
+    /// pair; a foreign one changes nothing.
+    pub fn handle_heartbeat_from(&mut self, now: Nanos, frame_id: &str) -> Result<(), Foreign> {
+        match self.pairing.heartbeat(now, frame_id)? {
+            Heard::Paired => {}
+            Heard::NewPairing {
+                session,
+                model_id,
+                previous,
+            } => {
+                let pairing = &self.pairing;
+                let dropped_model = self.models.repair(|id| pairing.model_allowed(id));
+                if previous.is_some() {
+                    // Another operator: its link starts now.
+                    self.last_heartbeat = None;
+                }
+                self.events.push_back(Event::Paired {
+                    at: now,
+                    session,
+                    model_id,
+                    previous,
+                    dropped_model,
+                });
+            }
+        }
+        self.beat(now);
+        Ok(())
+    }
+
+    /// The operator session followed, if any.
+    pub fn pairing(&self) -> &Pairing {
+        &self.pairing
+    }
+
+    fn beat(&mut self, now: Nanos) {
         let gap = self.last_heartbeat.map(|t| now.saturating_sub(t));
         if gap.is_none_or(|g| g > self.settings.heartbeat_timeout) {
             self.streak_start = now;
@@ -232,11 +284,23 @@ impl RemoteController {
     /// The cheap checks of a model message (valid, not older than the model in
     /// use): the model to prepare, or `None` for the revision in use.
     pub fn screen_model(&self, msg: &HsmmModel) -> Result<Option<hsmm::Model>, ModelRejected> {
+        self.check_paired(&msg.model_id)?;
         let model = self.models.screen(msg)?;
         if let Some(m) = &model {
             crate::model_cache::check_limits(m, &self.settings)?;
         }
         Ok(model)
+    }
+
+    fn check_paired(&self, model_id: &str) -> Result<(), ModelRejected> {
+        if self.pairing.model_allowed(model_id) {
+            return Ok(());
+        }
+        let paired = self.pairing.paired();
+        Err(ModelRejected::NotPaired {
+            model_id: model_id.to_string(),
+            paired: paired.and_then(|p| p.model_id.clone()).unwrap_or_default(),
+        })
     }
 
     /// A model prepared off the loop ([`crate::model_cache::prepare`]) becomes
@@ -246,6 +310,7 @@ impl RemoteController {
         _now: Nanos,
         prepared: crate::PreparedModel,
     ) -> Result<ModelUpdate, ModelRejected> {
+        self.check_paired(prepared.model_id())?;
         let update = self.models.install(prepared)?;
         if let (ModelUpdate::Accepted { .. }, Some(g)) = (&update, self.goal_request) {
             if !self.models.current().is_some_and(|m| m.is_end_state(g)) {

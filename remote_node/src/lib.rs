@@ -19,6 +19,8 @@
 //!   velocity and acceleration limits.
 //! - [`feedback`]: picking joints by name, the arm's recent motion resampled at
 //!   the model's `dt`.
+//! - [`pairing`]: which operator session the remote follows (heartbeats and
+//!   model ids of others are ignored).
 //! - [`config`]: the parameters and their validation into [`Settings`].
 //! - [`output`]: commands and status, and their ROS messages.
 //! - [`warn`]: rate-limited warnings; [`time`]: monotonic nanoseconds.
@@ -30,6 +32,7 @@ pub mod feedback;
 pub mod limits;
 pub mod model_cache;
 pub mod output;
+pub mod pairing;
 pub mod time;
 pub mod warn;
 

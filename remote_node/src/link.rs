@@ -25,6 +25,9 @@ struct Stats {
     dropped: u64,
     models_accepted: u64,
     models_rejected: u64,
+    foreign_heartbeats: u64,
+    /// Joint states and teleop commands dropped for their stamp.
+    bad_stamps: u64,
 }
 
 /// Runs the node until Ctrl-C / SIGTERM.
@@ -59,6 +62,7 @@ pub async fn serve(
         "remote_node running"
     );
     let mut warnings = RateLimiter::new(1_000_000_000);
+    let max_skew = controller.settings().max_stamp_skew as i64;
     let mut stats = Stats::default();
 
     let mut state_stream = pin!(states.async_stream());
@@ -93,27 +97,52 @@ pub async fn serve(
         tokio::select! {
             Some(r) = state_stream.next() => match r {
                 Ok((msg, _)) => {
+                    if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
+                        continue;
+                    }
                     if let Err(e) = controller.handle_joint_state(now(), &msg) {
                         if let Some(n) = warnings.allow("joint_states", now()) {
                             warn!(held_back = n, "ignored a joint state: {e}");
                         }
                     }
                 }
-                Err(e) => warn!("joint state not decoded: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("joint_state_decode", now()) {
+                        warn!(held_back = n, "joint state not decoded: {e}");
+                    }
+                }
             },
             Some(r) = teleop_stream.next() => match r {
                 Ok((msg, _)) => {
+                    if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
+                        continue;
+                    }
                     if let Err(e) = controller.handle_teleop_command(now(), &msg) {
                         if let Some(n) = warnings.allow("teleop_command", now()) {
                             warn!(held_back = n, "ignored a teleop command: {e}");
                         }
                     }
                 }
-                Err(e) => warn!("teleop command not decoded: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("teleop_decode", now()) {
+                        warn!(held_back = n, "teleop command not decoded: {e}");
+                    }
+                }
             },
             Some(r) = heartbeat_stream.next() => match r {
-                Ok(_) => controller.handle_heartbeat(now()),
-                Err(e) => warn!("heartbeat not decoded: {e}"),
+                Ok((beat, _)) => {
+                    if let Err(e) = controller.handle_heartbeat_from(now(), &beat.frame_id) {
+                        stats.foreign_heartbeats += 1;
+                        if let Some(n) = warnings.allow("foreign_heartbeat", now()) {
+                            warn!(held_back = n, "{}", escape(&e.to_string()));
+                        }
+                    }
+                }
+                Err(e) => {
+                    if let Some(n) = warnings.allow("heartbeat_decode", now()) {
+                        warn!(held_back = n, "heartbeat not decoded: {e}");
+                    }
+                }
             },
             Some(r) = model_stream.next() => match r {
                 Ok((first, _)) => {
@@ -131,7 +160,12 @@ pub async fn serve(
                         }
                     }
                 }
-                Err(e) => warn!("model message not decoded: {e}"),
+                Err(e) => {
+                    stats.models_rejected += 1;
+                    if let Some(n) = warnings.allow("model_decode", now()) {
+                        warn!(held_back = n, "model message not decoded: {e}");
+                    }
+                }
             },
             Some(done) = async {
                 match &mut preparing {
@@ -170,9 +204,17 @@ pub async fn serve(
             Some(r) = goal_stream.next() => match r {
                 Ok((msg, _)) => match controller.handle_goal(now(), msg.data) {
                     Ok(()) => info!(goal = msg.data, "goal set (-1: infer)"),
-                    Err(e) => warn!("ignored goal {}: {e}", msg.data),
+                    Err(e) => {
+                        if let Some(n) = warnings.allow("goal", now()) {
+                            warn!(held_back = n, "ignored goal {}: {e}", msg.data);
+                        }
+                    }
                 },
-                Err(e) => warn!("goal not decoded: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("goal_decode", now()) {
+                        warn!(held_back = n, "goal not decoded: {e}");
+                    }
+                }
             },
             _ = tokio::time::sleep_until(deadline.into()) => {}
             _ = &mut shutdown => break,
@@ -188,6 +230,8 @@ pub async fn serve(
         dropped = stats.dropped,
         models_accepted = stats.models_accepted,
         models_rejected = stats.models_rejected,
+        foreign_heartbeats = stats.foreign_heartbeats,
+        bad_stamps = stats.bad_stamps,
         "stopped"
     );
     Ok(())
@@ -285,8 +329,58 @@ fn install(
     }
 }
 
+/// A joint state's stamp is zero ("no time") or well formed and within
+/// `max_skew` ns of the node's clock; otherwise it is dropped, counted and
+/// warned about at a limited rate.
+fn stamp_ok(
+    msg: &JointState,
+    max_skew: i64,
+    stats: &mut Stats,
+    warnings: &mut RateLimiter,
+    now: Nanos,
+) -> bool {
+    if msg.header.stamp == Time::ZERO {
+        return true;
+    }
+    match msgs::check_stamp(msg.header.stamp, Time::now().to_nanos(), max_skew) {
+        Ok(_) => true,
+        Err(e) => {
+            stats.bad_stamps += 1;
+            if let Some(n) = warnings.allow("stamp", now) {
+                warn!(
+                    held_back = n,
+                    dropped = stats.bad_stamps,
+                    "joint state dropped: {e}"
+                );
+            }
+            false
+        }
+    }
+}
+
 fn log_event(event: &Event, warnings: &mut RateLimiter) {
     match event {
+        Event::Paired {
+            session,
+            model_id,
+            previous,
+            dropped_model,
+            ..
+        } => {
+            let model_id = model_id.as_deref().map_or("(any)".into(), escape);
+            match previous {
+                Some(p) => warn!(
+                    session = %escape(session),
+                    %model_id,
+                    previous = %escape(p),
+                    dropped_model,
+                    "paired with a new operator session (the previous one was silent for pairing_timeout)"
+                ),
+                None => {
+                    info!(session = %escape(session), %model_id, dropped_model, "paired with the operator session")
+                }
+            }
+        }
         Event::ModeChanged { at, from, to } => {
             info!(
                 at_s = *at as f64 * 1e-9,
@@ -308,7 +402,14 @@ fn log_event(event: &Event, warnings: &mut RateLimiter) {
             steps,
             "autonomous motion planned"
         ),
-        Event::PlanFailed { error, .. } => warn!("cannot finish the task alone, holding: {error}"),
+        Event::PlanFailed { at, error } => {
+            if let Some(n) = warnings.allow("plan_failed", *at) {
+                warn!(
+                    held_back = n,
+                    "cannot finish the task alone, holding: {error}"
+                );
+            }
+        }
         Event::Resynced { at, error } => {
             if let Some(n) = warnings.allow("resync", *at) {
                 warn!(

@@ -106,6 +106,9 @@ pub enum ModelRejected {
     /// `max_duration_cells`, `max_loop_work`).
     #[error("model refused: {0}")]
     OutsideLimits(hsmm::ModelError),
+    /// Not the model id of the operator session the remote is paired with.
+    #[error("model id {model_id:?} is not the paired operator's ({paired:?})")]
+    NotPaired { model_id: String, paired: String },
     /// The preparation was cancelled (superseded, too slow, shutting down).
     #[error("preparation cancelled: {0}")]
     Cancelled(&'static str),
@@ -234,6 +237,9 @@ pub fn prepare_cancellable(
 #[derive(Debug, Default)]
 pub struct ModelCache {
     current: Option<Arc<PreparedModel>>,
+    /// Set by a new pairing: the next revision of the model id in use is taken
+    /// even if lower (nothing sent before the pairing pins the order).
+    order_forgotten: bool,
 }
 
 impl ModelCache {
@@ -282,10 +288,27 @@ impl ModelCache {
             states: prepared.model.state_count(),
         };
         self.current = Some(Arc::new(prepared));
+        self.order_forgotten = false;
         Ok(update)
     }
 
+    /// A new pairing: the model in use is dropped unless `allowed(its id)`, and
+    /// the revision order is forgotten. Returns whether a model was dropped.
+    pub fn repair(&mut self, allowed: impl Fn(&str) -> bool) -> bool {
+        self.order_forgotten = true;
+        match &self.current {
+            Some(c) if !allowed(c.model_id()) => {
+                self.current = None;
+                true
+            }
+            _ => false,
+        }
+    }
+
     fn check_order(&self, model_id: &str, revision: u64) -> Result<(), ModelRejected> {
+        if self.order_forgotten {
+            return Ok(());
+        }
         match &self.current {
             Some(c) if c.model_id() == model_id && revision < c.revision() => {
                 Err(ModelRejected::Stale {

@@ -1,0 +1,124 @@
+//! Facts both nodes check on what arrives: who a heartbeat is from (the
+//! operator's session, carried in the `std_msgs/Header` heartbeat's
+//! `frame_id`), and whether a header stamp is a well-formed time close to the
+//! node's own clock.
+//!
+//! # The heartbeat's `frame_id`
+//! `"<session>;<model_id>"`: the session id the operator chose at start (hex, no
+//! `;`) and the model id it learns under. Both parts are optional for users who
+//! publish a heartbeat by hand (`ros2 topic pub /teleop/heartbeat
+//! std_msgs/msg/Header "{frame_id: me}"`): `"me"` is session `me` with no model
+//! id (then the remote does not restrict the model id), `""` the anonymous
+//! session.
+
+use crate::builtin_interfaces::Time;
+
+/// The operator's identity as its heartbeat carries it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HeartbeatFrame<'a> {
+    /// The session id, chosen at operator start.
+    pub session: &'a str,
+    /// The model id the operator learns under, if the heartbeat names one.
+    pub model_id: Option<&'a str>,
+}
+
+impl<'a> HeartbeatFrame<'a> {
+    /// Splits a `frame_id` at its first `;`.
+    pub fn parse(frame_id: &'a str) -> Self {
+        match frame_id.split_once(';') {
+            Some((session, model_id)) => Self {
+                session,
+                model_id: Some(model_id),
+            },
+            None => Self {
+                session: frame_id,
+                model_id: None,
+            },
+        }
+    }
+
+    /// The `frame_id` of an operator heartbeat.
+    pub fn format(session: &str, model_id: &str) -> String {
+        format!("{session};{model_id}")
+    }
+}
+
+/// Why a header stamp was not used.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum StampError {
+    /// `nanosec` is not below one second.
+    #[error("stamp nanosec = {0} is not below 1e9")]
+    BadNanosec(u32),
+    /// Further from the node's clock than the allowed skew.
+    #[error("stamp {stamp_s:.3} s is {skew_ms} ms from the node's clock (allowed: {max_ms} ms)")]
+    Skewed {
+        stamp_s: f64,
+        skew_ms: i64,
+        max_ms: i64,
+    },
+}
+
+/// Checks a non-zero stamp against the node's clock `now` (both in ns since the
+/// epoch): `nanosec < 10⁹` and `|stamp − now| ≤ max_skew`. The zero stamp
+/// ("no time") is for the caller to treat; it is checked like any other here.
+pub fn check_stamp(stamp: Time, now_ns: i64, max_skew_ns: i64) -> Result<i64, StampError> {
+    if stamp.nanosec >= 1_000_000_000 {
+        return Err(StampError::BadNanosec(stamp.nanosec));
+    }
+    let t = stamp.to_nanos();
+    let skew = t.saturating_sub(now_ns);
+    if skew.saturating_abs() > max_skew_ns {
+        return Err(StampError::Skewed {
+            stamp_s: t as f64 * 1e-9,
+            skew_ms: skew / 1_000_000,
+            max_ms: max_skew_ns / 1_000_000,
+        });
+    }
+    Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_round_trip_and_hand_written_ones_parse() {
+        let f = HeartbeatFrame::format("0a1b", "model;with;semicolons");
+        let p = HeartbeatFrame::parse(&f);
+        assert_eq!(p.session, "0a1b");
+        assert_eq!(p.model_id, Some("model;with;semicolons"));
+        let me = HeartbeatFrame::parse("operator");
+        assert_eq!((me.session, me.model_id), ("operator", None));
+        assert_eq!(HeartbeatFrame::parse("").session, "");
+    }
+
+    #[test]
+    fn stamps_are_checked_against_the_clock() {
+        let now = 1_765_000_000 * 1_000_000_000i64;
+        let skew = 2_000_000_000;
+        let ok = Time::from_nanos(now + 1_500_000_000);
+        assert_eq!(check_stamp(ok, now, skew), Ok(ok.to_nanos()));
+        let ahead = Time::from_nanos(now + 3600 * 1_000_000_000);
+        assert!(matches!(
+            check_stamp(ahead, now, skew),
+            Err(StampError::Skewed { .. })
+        ));
+        let behind = Time::from_nanos(now - 3 * 1_000_000_000);
+        assert!(check_stamp(behind, now, skew).is_err());
+        let far = Time {
+            sec: i32::MAX,
+            nanosec: 999_999_999,
+        };
+        assert!(check_stamp(far, now, skew).is_err());
+        let bad = Time {
+            sec: 1,
+            nanosec: 1_000_000_000,
+        };
+        assert_eq!(
+            check_stamp(bad, now, skew),
+            Err(StampError::BadNanosec(1_000_000_000))
+        );
+        // Extreme clocks do not overflow.
+        assert!(check_stamp(far, i64::MIN, skew).is_err());
+    }
+}
