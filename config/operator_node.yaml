@@ -32,8 +32,15 @@ operator_node:
       model: /hsmm/model                       # hsmm_msgs/HsmmModel, out, latched
       heartbeat: /teleop/heartbeat             # std_msgs/Header, out
       teleop_command: /teleop/command          # sensor_msgs/JointState, out
-    # Heartbeats per second (0: none).
+    # Heartbeats per second (0: none). The heartbeat stops when no joint state
+    # was accepted for heartbeat_input_timeout seconds (a blind operator is
+    # never reported alive; 0: beat regardless). Its frame_id is
+    # "<session>;<model_id>" (a session id chosen at start).
     heartbeat_rate: 20.0
+    heartbeat_input_timeout: 0.5
+    # Joint states stamped further than this (s) from the node's clock are
+    # dropped and counted (a zero stamp is "no time").
+    max_stamp_skew: 2.0
     # Largest rate of /teleop/command (Hz); each joint state is forwarded at most
     # once (0: none).
     teleop_rate: 100.0

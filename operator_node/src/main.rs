@@ -89,6 +89,14 @@ fn run() -> Result<()> {
     let domain_id = rosnode::domain_id_from_env()?;
     let home = std::env::var_os("HOME").map(PathBuf::from);
     let path = settings.model_path(home.as_deref());
+    match persist::remove_stale_temps(&path) {
+        Ok(removed) => {
+            for file in removed {
+                info!(file = %file.display(), "removed the temporary file of an interrupted save");
+            }
+        }
+        Err(e) => warn!(file = %path.display(), "cannot clean up temporary files: {e}"),
+    }
     let start = start_from_file(&path, &settings)?;
 
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -190,7 +198,7 @@ fn start_from_file(path: &Path, settings: &Settings) -> Result<Start> {
         Decision::Resume(model) => {
             info!(
                 file = %path.display(),
-                model_id = %model.model_id,
+                model_id = %rosnode::escape(&model.model_id),
                 revision = model.revision,
                 states = model.state_count(),
                 "resuming learning from the saved model"
@@ -246,6 +254,15 @@ async fn serve(
     let origin = Instant::now();
     let started_wall = Time::now().to_nanos();
     let now = || origin.elapsed().as_nanos() as u64;
+    // Who this operator is for the remote (its pairing): a session id chosen
+    // now, and the model id it learns under.
+    let model_id = match &start {
+        Start::Fresh { model_id } => model_id.clone(),
+        Start::Resume(model) => model.model_id.clone(),
+    };
+    let session_id = operator_node::new_model_id(&mut rand::rng());
+    let heartbeat_frame = msgs::HeartbeatFrame::format(&session_id[..16], &model_id);
+    info!(session = &session_id[..16], model_id = %rosnode::escape(&model_id), "operator session");
     let mut session = OperatorSession::new(settings, start, now())?;
     info!(
         domain_id,
@@ -266,6 +283,7 @@ async fn serve(
         pending_model: None,
         dropped: 0,
         path: path.to_path_buf(),
+        heartbeat_frame,
     };
 
     loop {
@@ -288,7 +306,7 @@ async fn serve(
         };
         tokio::select! {
             Some(r) = states.next() => match r {
-                Ok((msg, _)) => session.handle_joint_state(now(), &msg),
+                Ok((msg, _)) => session.handle_joint_state_at(now(), Time::now().to_nanos(), &msg),
                 Err(e) => warn!("joint state not decoded: {e}"),
             },
             Some(r) = recording.next() => match r {
@@ -355,6 +373,8 @@ struct Link {
     /// Heartbeats and teleop commands that met a full send window.
     dropped: u64,
     path: PathBuf,
+    /// `"<session>;<model_id>"` ([`msgs::HeartbeatFrame`]).
+    heartbeat_frame: String,
 }
 
 impl Link {
@@ -382,7 +402,7 @@ impl Link {
             Output::Heartbeat => {
                 let beat = Header {
                     stamp: Time::now(),
-                    frame_id: String::new(),
+                    frame_id: self.heartbeat_frame.clone(),
                 };
                 let r = self.heartbeat_pub.publish(beat);
                 self.lossy(r);

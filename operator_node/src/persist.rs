@@ -173,6 +173,42 @@ pub fn save_atomic(path: &Path, text: &str) -> io::Result<()> {
     sync_dir(path)
 }
 
+/// Removes what interrupted saves of `path` left behind: `.<name>.tmp-<pid>`
+/// files in its directory whose process is gone (a `kill -9` between write and
+/// rename leaves one, up to a whole model each). A temporary file of a process
+/// still running (`/proc/<pid>` exists; another node saving the same file) is
+/// kept, and so is anything not named exactly so. Returns the files removed.
+pub fn remove_stale_temps(path: &Path) -> io::Result<Vec<PathBuf>> {
+    let Some(name) = path.file_name() else {
+        return Ok(Vec::new());
+    };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let dir = parent(path);
+    let entries = match fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e),
+    };
+    let mut removed = Vec::new();
+    for entry in entries {
+        let entry = entry?;
+        let file = entry.file_name();
+        let Some(pid) = file
+            .to_str()
+            .and_then(|f| f.strip_prefix(&prefix))
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+        if !alive && entry.file_type()?.is_file() {
+            fs::remove_file(entry.path())?;
+            removed.push(entry.path());
+        }
+    }
+    Ok(removed)
+}
+
 fn parent(path: &Path) -> &Path {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -187,6 +223,32 @@ fn sync_dir(path: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stale_temporary_files_are_removed_and_others_kept() {
+        let dir = std::env::temp_dir().join(format!("persist-temps-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("model.json");
+        fs::write(&path, "{}").unwrap();
+        // pid 2^31 - 2 never runs (pid_max is at most 2^22).
+        let dead = dir.join(".model.json.tmp-2147483646");
+        let mine = dir.join(format!(".model.json.tmp-{}", std::process::id()));
+        let other = dir.join(".other.json.tmp-2147483646");
+        let odd = dir.join(".model.json.tmp-notapid");
+        for f in [&dead, &mine, &other, &odd] {
+            fs::write(f, "partial").unwrap();
+        }
+        let removed = remove_stale_temps(&path).unwrap();
+        assert_eq!(removed, vec![dead.clone()]);
+        assert!(!dead.exists() && mine.exists() && other.exists() && odd.exists());
+        assert!(path.exists());
+        // No directory yet: nothing to do.
+        assert!(remove_stale_temps(&dir.join("none").join("model.json"))
+            .unwrap()
+            .is_empty());
+        fs::remove_dir_all(&dir).unwrap();
+    }
     use hsmm::{LearnerParams, OnlineLearner};
 
     fn model(settings: &Settings) -> Model {

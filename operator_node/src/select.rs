@@ -24,16 +24,20 @@ pub enum DropReason {
     /// The stamp is not later than the previous joint state's (out of order or
     /// repeated).
     StaleStamp,
+    /// The stamp is malformed (`nanosec ≥ 10⁹`) or further from the node's clock
+    /// than `max_stamp_skew`.
+    BadStamp,
 }
 
 impl DropReason {
     /// Every reason, for reports.
-    pub const ALL: [DropReason; 5] = [
+    pub const ALL: [DropReason; 6] = [
         DropReason::MissingJoint,
         DropReason::DuplicateJoint,
         DropReason::LengthMismatch,
         DropReason::NotFinite,
         DropReason::StaleStamp,
+        DropReason::BadStamp,
     ];
 
     /// Index into per-reason counters.
@@ -50,6 +54,7 @@ impl fmt::Display for DropReason {
             DropReason::LengthMismatch => "the arrays differ in length from name",
             DropReason::NotFinite => "a position or velocity is NaN or infinite",
             DropReason::StaleStamp => "the stamp is not later than the previous one",
+            DropReason::BadStamp => "the stamp is malformed or too far from the node's clock",
         })
     }
 }

@@ -105,7 +105,7 @@ pub struct Stats {
     /// Joint states accepted.
     pub joint_states: u64,
     /// Joint states dropped, per [`DropReason::index`].
-    pub dropped: [u64; 5],
+    pub dropped: [u64; DropReason::ALL.len()],
     /// Grid samples made from joint states.
     pub grid_samples: u64,
     /// Samples given to the learner.
@@ -125,6 +125,9 @@ pub struct Stats {
     pub publications: u64,
     pub saves: u64,
     pub heartbeats: u64,
+    /// Heartbeats not sent because no joint state came within
+    /// `heartbeat_input_timeout`.
+    pub heartbeats_withheld: u64,
     pub teleop_commands: u64,
     /// The last demonstration learned.
     pub last_demonstration: Option<Demonstration>,
@@ -270,7 +273,9 @@ pub struct OperatorSession {
     latest_velocities: Vec<f64>,
     shutting_down: bool,
     stats: Stats,
-    warnings: [RateLimit; 5],
+    warnings: [RateLimit; DropReason::ALL.len()],
+    /// When the last joint state was accepted (the heartbeat's input).
+    last_input: Option<u64>,
     // Scratch for picking.
     positions: Vec<f64>,
     velocities: Vec<f64>,
@@ -323,6 +328,7 @@ impl OperatorSession {
             shutting_down: false,
             stats: Stats::default(),
             warnings: Default::default(),
+            last_input: None,
             positions: Vec::with_capacity(d),
             velocities: Vec::with_capacity(d),
             settings,
@@ -362,9 +368,47 @@ impl OperatorSession {
         self.segmenter.is_some()
     }
 
-    /// A `sensor_msgs/JointState` received at `now`.
+    /// A `sensor_msgs/JointState` received at `now`, with the node's wall clock
+    /// `wall_ns` (ns since the epoch, as stamps are): a non-zero stamp further
+    /// than `max_stamp_skew` from it is dropped and counted
+    /// ([`DropReason::BadStamp`]), so that one stamp an hour ahead cannot blind
+    /// the operator for that hour, and `sec = 2³¹−1` cannot make the resampler
+    /// fill a 12-year gap.
+    pub fn handle_joint_state_at(&mut self, now: u64, wall_ns: i64, msg: &JointState) {
+        if self.shutting_down {
+            return;
+        }
+        if msg.header.stamp != Time::ZERO {
+            let skew = self.settings.max_stamp_skew_ns as i64;
+            if let Err(e) = msgs::check_stamp(msg.header.stamp, wall_ns, skew) {
+                self.drop_input(
+                    now,
+                    Dropped {
+                        reason: DropReason::BadStamp,
+                        detail: e.to_string(),
+                    },
+                );
+                return;
+            }
+        }
+        self.handle_joint_state(now, msg);
+    }
+
+    /// A `sensor_msgs/JointState` received at `now` (its stamp not checked
+    /// against a wall clock: [`handle_joint_state_at`](Self::handle_joint_state_at)
+    /// does that; a malformed `nanosec ≥ 10⁹` is refused here).
     pub fn handle_joint_state(&mut self, now: u64, msg: &JointState) {
         if self.shutting_down {
+            return;
+        }
+        if msg.header.stamp.nanosec >= 1_000_000_000 {
+            self.drop_input(
+                now,
+                Dropped {
+                    reason: DropReason::BadStamp,
+                    detail: format!("nanosec = {} is not below 1e9", msg.header.stamp.nanosec),
+                },
+            );
             return;
         }
         if let Err(d) = self
@@ -399,6 +443,7 @@ impl OperatorSession {
             return;
         }
         self.stats.joint_states += 1;
+        self.last_input = Some(self.last_input.map_or(now, |t| t.max(now)));
         self.latest_stamp = msg.header.stamp;
         self.latest_positions.clone_from(&self.positions);
         self.latest_velocities.clone_from(&self.velocities);
@@ -556,8 +601,12 @@ impl OperatorSession {
                 // than a period, skip the missed ones instead of bunching them.
                 let after = next.saturating_add(period);
                 self.next_heartbeat = Some(if after <= now { now + period } else { after });
-                self.stats.heartbeats += 1;
-                return Some(Output::Heartbeat);
+                if self.input_alive(now) {
+                    self.stats.heartbeats += 1;
+                    return Some(Output::Heartbeat);
+                }
+                // Blind: no heartbeat, so the remote does not take the link for alive.
+                self.stats.heartbeats_withheld += 1;
             }
         }
         if let Some(period) = self.settings.teleop_period_ns {
@@ -639,6 +688,17 @@ impl OperatorSession {
             seg.finish(&mut self.learning);
         }
         self.resampler.reset();
+    }
+
+    /// Whether a joint state was accepted within `heartbeat_input_timeout`
+    /// (always, when the timeout is off).
+    fn input_alive(&self, now: u64) -> bool {
+        match self.settings.heartbeat_input_timeout_ns {
+            None => true,
+            Some(timeout) => self
+                .last_input
+                .is_some_and(|t| now.saturating_sub(t) <= timeout),
+        }
     }
 
     fn drop_input(&mut self, now: u64, d: Dropped) {

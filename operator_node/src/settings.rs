@@ -47,6 +47,12 @@ pub struct Config {
     pub teleop_topic: String,
     /// Heartbeats per second; 0: none.
     pub heartbeat_rate: f64,
+    /// The heartbeat stops when no joint state was accepted for this long,
+    /// seconds (a blind operator is not reported alive); 0: beat regardless.
+    pub heartbeat_input_timeout: f64,
+    /// Joint states whose header stamp is further than this (seconds) from the
+    /// node's clock are dropped and counted (a zero stamp is "no time").
+    pub max_stamp_skew: f64,
     /// Largest rate of `/teleop/command`, Hz; each joint state is forwarded at
     /// most once; 0: none.
     pub teleop_rate: f64,
@@ -97,6 +103,8 @@ impl Default for Config {
             heartbeat_topic: msgs::topics::HEARTBEAT.into(),
             teleop_topic: msgs::topics::TELEOP_COMMAND.into(),
             heartbeat_rate: 20.0,
+            heartbeat_input_timeout: 0.5,
+            max_stamp_skew: 2.0,
             teleop_rate: 100.0,
             model_publish_rate: 2.0,
             segmentation_enabled: true,
@@ -172,6 +180,9 @@ pub struct Settings {
     pub seed: Option<u64>,
     pub topics: Topics,
     pub heartbeat_period_ns: Option<u64>,
+    /// `None`: the heartbeat does not depend on the input.
+    pub heartbeat_input_timeout_ns: Option<u64>,
+    pub max_stamp_skew_ns: u64,
     pub teleop_period_ns: Option<u64>,
     /// `None`: publish only at the end of a demonstration.
     pub model_publish_interval_ns: Option<u64>,
@@ -322,6 +333,12 @@ impl Config {
         }
         let heartbeat_period_ns = period("heartbeat_rate", self.heartbeat_rate)?;
         let teleop_period_ns = period("teleop_rate", self.teleop_rate)?;
+        let input_timeout =
+            non_negative("heartbeat_input_timeout", self.heartbeat_input_timeout, "s")?;
+        let skew = non_negative("max_stamp_skew", self.max_stamp_skew, "s")?;
+        if skew == 0.0 {
+            return Err(bad("max_stamp_skew", "0 s: allow some skew, e.g. 2"));
+        }
         let model_publish_interval_ns = period("model_publish_rate", self.model_publish_rate)?;
 
         let start_speed = non_negative("segmentation.start_speed", self.start_speed, "rad/s")?;
@@ -376,6 +393,9 @@ impl Config {
             seed: u64::try_from(self.seed).ok(),
             topics,
             heartbeat_period_ns,
+            heartbeat_input_timeout_ns: (input_timeout > 0.0)
+                .then(|| nanos(input_timeout.min(1e9))),
+            max_stamp_skew_ns: nanos(skew.min(1e9)),
             teleop_period_ns,
             model_publish_interval_ns,
             segmentation,

@@ -225,14 +225,14 @@ fn bad_joint_states_are_counted_and_never_learned() {
     let (clean, _) = learn_stream(&times);
     let mut d = Driver::new(settings(|c| c.segmentation_enabled = false));
     d.recording(10 * SEC, true);
-    let mut expected = [0u64; 5];
+    let mut expected = [0u64; DropReason::ALL.len()];
     for (k, &t) in times.iter().enumerate() {
         let now = 10 * SEC + 1_000_000 + t as u64;
         let good = joint_state(T0 + t, &motion(t as f64 * 1e-9));
         d.joint_state(now, &good);
         // After each good one, a bad one of each kind in turn.
         let mut bad = good.clone();
-        let reason = DropReason::ALL[k % 5];
+        let reason = DropReason::ALL[k % DropReason::ALL.len()];
         match reason {
             DropReason::MissingJoint => {
                 let i = bad.name.iter().position(|n| n == "left_e1").unwrap();
@@ -256,11 +256,15 @@ fn bad_joint_states_are_counted_and_never_learned() {
                     *p += 0.5;
                 }
             }
+            DropReason::BadStamp => {}
         }
         // Bad ones carry a later stamp (except the stale one) so they would change
         // the model if they got through.
         if reason != DropReason::StaleStamp {
             bad.header.stamp = Time::from_nanos(T0 + t + 1);
+        }
+        if reason == DropReason::BadStamp {
+            bad.header.stamp.nanosec = 1_000_000_000 + (k as u32 % 7);
         }
         d.joint_state(now + 1, &bad);
         expected[reason.index()] += 1;
@@ -375,7 +379,11 @@ fn malformed_or_busy_trajectories_are_rejected_whole() {
 
 #[test]
 fn heartbeats_keep_their_period_and_skip_rather_than_bunch() {
-    let mut d = Driver::new(settings(|c| c.heartbeat_rate = 20.0));
+    let mut d = Driver::new(settings(|c| {
+        c.heartbeat_rate = 20.0;
+        // Beat without input (the input gate has its own test, tests/hostile.rs).
+        c.heartbeat_input_timeout = 0.0;
+    }));
     let start = d.now;
     d.advance_to(start + 10 * SEC);
     // Beats at start, +50 ms, …, +10 s.
