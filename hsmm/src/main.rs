@@ -141,13 +141,53 @@ struct Trajectory {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help, --version: printed as clap prints them.
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line: clap's first, without its usage and hints.
+            let text = e.to_string();
+            let line = text.lines().next().unwrap_or("bad arguments");
+            let line = line.strip_prefix("error: ").unwrap_or(line);
+            eprintln!("hsmm: error: {line} (see hsmm --help)");
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("hsmm: error: {e:#}");
+            let text = format!("{e:#}").replace('\n', " ");
+            eprintln!("hsmm: error: {text}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// Most steps `sample` and `reproduce` generate (80 MB of states).
+const MAX_STEPS: usize = 10_000_000;
+
+/// Most cells of the duration tables, `K × d_max` (400 MB each).
+const MAX_DURATION_CELLS: usize = 50_000_000;
+
+/// Writes to standard output, flushed; a write error (a closed pipe, a full
+/// disk, `/dev/full`) is an error, not a panic.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .context("cannot write to standard output")
+}
+
+fn check_steps(steps: usize) -> Result<()> {
+    if steps == 0 || steps > MAX_STEPS {
+        bail!("--steps {steps}: give 1 to {MAX_STEPS}");
+    }
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -196,10 +236,7 @@ fn run(cli: Cli) -> Result<()> {
                 .with_context(|| format!("{}: no samples to learn from", demos.display()))?;
             write_output(out.as_deref(), &model.to_json())
         }
-        Command::Info { model } => {
-            print!("{}", describe(&read_model(&model)?));
-            Ok(())
-        }
+        Command::Info { model } => emit(&describe(&read_model(&model)?)),
         Command::Sample {
             model,
             steps,
@@ -224,8 +261,7 @@ fn run(cli: Cli) -> Result<()> {
                 (None, None) => Start::Initial,
             };
             let states = generate(&generator, &start, steps, &generation)?;
-            println!("{}", json!({ "states": states }));
-            Ok(())
+            emit(&format!("{}\n", json!({ "states": states })))
         }
         Command::Gains { model, lqr } => {
             let m = read_model(&model)?;
@@ -241,13 +277,12 @@ fn run(cli: Cli) -> Result<()> {
                 .enumerate()
                 .map(|(i, g)| json!({"state": i, "stiffness": rows(&g.stiffness), "damping": rows(&g.damping)}))
                 .collect();
-            println!(
-                "{}",
+            emit(&format!(
+                "{}\n",
                 serde_json::to_string_pretty(
                     &json!({"dt": m.dt, "r": lqr.r, "qv": lqr.qv, "states": states})
                 )?
-            );
-            Ok(())
+            ))
         }
         Command::Reproduce {
             model,
@@ -280,13 +315,24 @@ fn run(cli: Cli) -> Result<()> {
                 velocities: vecs(&rollout.velocities),
                 states: rollout.states,
             };
-            println!("{}", serde_json::to_string(&out)?);
-            Ok(())
+            emit(&format!("{}\n", serde_json::to_string(&out)?))
         }
     }
 }
 
 fn generator(model: &Model, args: &GenerationArgs) -> Result<Generator> {
+    // The tables' size, before they are allocated: K × min(d_max, --max-duration).
+    let longest = (0..model.state_count())
+        .map(|i| hsmm::bounds::stay_steps(model, i, args.min_duration_variance))
+        .fold(1.0_f64, f64::max)
+        .min(args.max_duration as f64);
+    let cells = longest * model.state_count() as f64;
+    if !(cells <= MAX_DURATION_CELLS as f64) {
+        bail!(
+            "the duration tables would hold {cells:e} cells ({} states × {longest:e} steps), more than {MAX_DURATION_CELLS}: lower --max-duration",
+            model.state_count()
+        );
+    }
     let settings = DurationSettings {
         min_variance: args.min_duration_variance,
         max_duration: args.max_duration,
@@ -300,6 +346,7 @@ fn generate(
     steps: usize,
     args: &GenerationArgs,
 ) -> Result<Vec<usize>> {
+    check_steps(steps)?;
     Ok(if args.deterministic {
         generator.deterministic(start, steps, args.goal_state)?
     } else {
@@ -328,10 +375,7 @@ fn write_output(out: Option<&Path>, text: &str) -> Result<()> {
     match out {
         Some(path) => std::fs::write(path, format!("{text}\n"))
             .with_context(|| format!("cannot write {}", path.display())),
-        None => {
-            println!("{text}");
-            Ok(())
-        }
+        None => emit(&format!("{text}\n")),
     }
 }
 

@@ -224,3 +224,80 @@ fn bad_input_exits_non_zero_with_one_line() {
         );
     }
 }
+
+/// Issue 13: absurd sizes, a full disk and bad arguments give one line and a
+/// non-zero exit, never a panic or an abort.
+#[test]
+fn extreme_arguments_and_write_errors_are_one_line() {
+    let model = scratch("extreme.json");
+    let mut m = common::chain_model(3, false);
+    let p = model.to_str().unwrap();
+    std::fs::write(&model, m.to_json()).unwrap();
+    // Durations of 1e300 steps: the tables would be as long as --max-duration.
+    m.duration_means = vec![1e300; 3];
+    let long = scratch("long.json");
+    std::fs::write(&long, m.to_json()).unwrap();
+    let l = long.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["sample", p, "--steps", "1e12"], "--steps"),
+        (vec!["sample", p, "--steps", "1000000000000"], "--steps"),
+        (vec!["sample", p, "--steps", "0"], "--steps"),
+        (
+            vec!["sample", p, "--steps", "1000000000000", "--deterministic"],
+            "--steps",
+        ),
+        (
+            vec![
+                "sample",
+                l,
+                "--steps",
+                "10",
+                "--max-duration",
+                "18446744073709551615",
+            ],
+            "--max-duration",
+        ),
+        (
+            vec!["sample", p, "--steps", "10", "--max-duration", "1e30"],
+            "--max-duration",
+        ),
+        (vec!["sample", p, "--no-such-flag"], "--no-such-flag"),
+        (vec!["sample"], "required"),
+    ];
+    for (args, needle) in cases {
+        let (ok, _, err) = hsmm(&args);
+        assert!(!ok, "{args:?} should fail");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.contains(needle) && err.starts_with("hsmm: error: "),
+            "{args:?}: {err:?} should mention {needle:?}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // Standard output on a full device.
+    if std::path::Path::new("/dev/full").exists() {
+        for args in [
+            vec!["sample", p, "--steps", "100"],
+            vec!["info", p],
+            vec!["gains", p, "--r", "1"],
+        ] {
+            let full = std::fs::OpenOptions::new()
+                .write(true)
+                .open("/dev/full")
+                .unwrap();
+            let out = Command::new(env!("CARGO_BIN_EXE_hsmm"))
+                .args(&args)
+                .stdout(full)
+                .output()
+                .unwrap();
+            let err = String::from_utf8(out.stderr).unwrap();
+            assert!(!out.status.success(), "{args:?}");
+            assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+            assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+            assert!(err.contains("cannot write to standard output"), "{err}");
+        }
+    }
+    // --help still works and exits 0.
+    let (ok, out, _) = hsmm(&["--help"]);
+    assert!(ok && out.contains("Usage"));
+}
