@@ -62,6 +62,8 @@ pub async fn serve(
         "remote_node running"
     );
     let mut warnings = RateLimiter::new(1_000_000_000);
+    // Model refusals name the reason: up to 10 a second, the rest counted.
+    let mut refusals = RateLimiter::with_burst(1_000_000_000, 10);
     let max_skew = controller.settings().max_stamp_skew as i64;
     let mut stats = Stats::default();
 
@@ -152,7 +154,7 @@ pub async fn serve(
                     while let Ok(Some((msg, _))) = models.take() {
                         batch.push(msg);
                     }
-                    if let Some(job) = start_preparing(&controller, batch, preparing.as_ref(), &mut stats) {
+                    if let Some(job) = start_preparing(&controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
                         if let Some(old) = preparing.replace(job) {
                             // Superseded: it stops at its next stage; its result is dropped.
                             old.cancel.cancel();
@@ -184,7 +186,7 @@ pub async fn serve(
                     Some(Ok(Ok(prepared))) => install(&mut controller, prepared, now(), &mut stats),
                     Some(Ok(Err(e))) => {
                         stats.models_rejected += 1;
-                        if let Some(n) = warnings.allow("model_rejected", now()) {
+                        if let Some(n) = refusals.allow("model_rejected", now()) {
                             warn!(held_back = n, "model rejected, keeping the model in use: {}", escape(&e.to_string()));
                         }
                     }
@@ -256,6 +258,8 @@ fn start_preparing(
     mut batch: Vec<HsmmModel>,
     running: Option<&Preparation>,
     stats: &mut Stats,
+    refusals: &mut RateLimiter,
+    now: Nanos,
 ) -> Option<Preparation> {
     let newest_id = batch.last().map(|m| m.model_id.clone()).unwrap_or_default();
     batch.sort_by_key(|m| (m.model_id != newest_id, std::cmp::Reverse(m.revision)));
@@ -289,11 +293,15 @@ fn start_preparing(
             Ok(None) => return None,
             Err(e) => {
                 stats.models_rejected += 1;
-                warn!(
-                    model_id = %escape(&msg.model_id),
-                    revision = msg.revision,
-                    "model rejected, keeping the model in use: {}", escape(&e.to_string())
-                );
+                if let Some(n) = refusals.allow("model_rejected", now) {
+                    warn!(
+                        model_id = %escape(&msg.model_id),
+                        revision = msg.revision,
+                        held_back = n,
+                        "model rejected, keeping the model in use: {}",
+                        escape(&e.to_string())
+                    );
+                }
                 if matches!(e, ModelRejected::Stale { .. }) {
                     return None;
                 }
