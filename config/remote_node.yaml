@@ -66,7 +66,7 @@ remote_node:
     min_dt: 0.001
     max_duration_cells: 1000000
     max_plan_steps: 60000
-    max_loop_work: 10000000
+    max_loop_work: 2000000
     max_prepare_time: 10.0
 
     # Who may speak: the operator session to follow (empty: the first heard;

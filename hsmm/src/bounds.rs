@@ -95,6 +95,19 @@ impl Model {
             });
         }
         self.validate()?;
+        self.check_limits(limits, min_variance)
+    }
+
+    /// The [`Limits`] alone, for a model already validated ([`Model::validate`]):
+    /// [`Model::validate_within`] without validating again.
+    pub fn check_limits(&self, limits: &Limits, min_variance: f64) -> Result<(), ModelError> {
+        let k = self.state_count();
+        if k > limits.max_states {
+            return Err(ModelError::OutsideLimit {
+                limit: "max_states",
+                detail: format!("{k} states, more than {}", limits.max_states),
+            });
+        }
         if self.dt < limits.min_dt {
             return Err(ModelError::OutsideLimit {
                 limit: "min_dt",

@@ -201,7 +201,7 @@ impl Default for RemoteParams {
             min_dt: 1e-3,
             max_duration_cells: 1_000_000,
             max_plan_steps: 60_000,
-            max_loop_work: 10_000_000,
+            max_loop_work: 2_000_000,
             max_prepare_time: 10.0,
             operator_session: String::new(),
             pairing_timeout: 3.0,

@@ -292,6 +292,16 @@ impl RemoteController {
         Ok(model)
     }
 
+    /// The O(1) checks of a model message, on its id and revision only (paired
+    /// operator's model id, not older than the one in use): `Ok(false)` for the
+    /// revision in use. The rest (conversion, validation, limits, preparation:
+    /// [`crate::model_cache::convert_and_prepare`]) is for another thread, then
+    /// [`handle_prepared`](Self::handle_prepared).
+    pub fn precheck_model(&self, msg: &HsmmModel) -> Result<bool, ModelRejected> {
+        self.check_paired(&msg.model_id)?;
+        self.models.is_new(&msg.model_id, msg.revision)
+    }
+
     fn check_paired(&self, model_id: &str) -> Result<(), ModelRejected> {
         if self.pairing.model_allowed(model_id) {
             return Ok(());

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use futures::StreamExt;
 use msgs::{qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, Time};
-use remote_node::model_cache::{prepare_cancellable, Cancel};
+use remote_node::model_cache::{convert_and_prepare, Cancel};
 use remote_node::{
     Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
     RemoteParams, Settings,
@@ -26,6 +26,12 @@ struct Stats {
     models_accepted: u64,
     models_rejected: u64,
     foreign_heartbeats: u64,
+    /// The latest a control tick ran after it was due, ns.
+    max_tick_late: Nanos,
+    /// Ticks later than one period.
+    late_ticks: u64,
+    /// The most CPU time one loop iteration took, ns.
+    max_iteration_cpu: u64,
     /// Joint states and teleop commands dropped for their stamp.
     bad_stamps: u64,
 }
@@ -33,6 +39,7 @@ struct Stats {
 /// Runs the node until Ctrl-C / SIGTERM.
 pub async fn serve(
     node: &mut Node,
+    model_node: &mut Node,
     params: &RemoteParams,
     settings: Settings,
     domain_id: u16,
@@ -47,7 +54,7 @@ pub async fn serve(
     let states = subscription::<JointState>(node, &params.joint_states_topic, qos::sensor())?;
     let teleop = subscription::<JointState>(node, &params.teleop_command_topic, qos::sensor())?;
     let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::ros_default())?;
-    let models = subscription::<HsmmModel>(node, &params.model_topic, qos::latched())?;
+    let models = subscription::<HsmmModel>(model_node, &params.model_topic, qos::latched())?;
     let goals = subscription::<Int32>(node, &params.goal_topic, qos::ros_default())?;
 
     let origin = Instant::now();
@@ -70,14 +77,40 @@ pub async fn serve(
     let mut state_stream = pin!(states.async_stream());
     let mut teleop_stream = pin!(teleop.async_stream());
     let mut heartbeat_stream = pin!(heartbeat.async_stream());
-    let mut model_stream = pin!(models.async_stream());
+    // Model messages are decoded on a thread of their own: a 600-state message is
+    // 3 MB of CDR (137 ms to decode in a debug build), which must not delay a
+    // control tick.
+    let mut model_batches = decode_models_off_the_loop(models)?;
     let mut goal_stream = pin!(goals.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
     // A model being prepared off the loop (a newer one supersedes it).
     let mut preparing: Option<Preparation> = None;
 
+    let mut cpu_at_top = thread_cpu_ns();
     loop {
+        // CPU time the loop thread spent since the last top: the work of one
+        // iteration (waiting in the select costs none). Whatever the model, it
+        // must stay below a control period; the largest is logged at the end.
+        let cpu = thread_cpu_ns();
+        stats.max_iteration_cpu = stats.max_iteration_cpu.max(cpu.saturating_sub(cpu_at_top));
+        cpu_at_top = cpu;
         let t = now();
+        // How late this tick runs (work on the loop, or the machine not running
+        // the node): the largest is logged at the end, a late one warned about.
+        if t >= controller.next_tick() {
+            let late = t - controller.next_tick();
+            stats.max_tick_late = stats.max_tick_late.max(late);
+            if late > controller.settings().period {
+                stats.late_ticks += 1;
+                if let Some(n) = warnings.allow("late_tick", t) {
+                    warn!(
+                        held_back = n,
+                        late_ms = late as f64 * 1e-6,
+                        "control tick late"
+                    );
+                }
+            }
+        }
         if let Some(cmd) = controller.poll_command(t) {
             match command_pub.publish(cmd.to_message()) {
                 Ok(()) => stats.commands += 1,
@@ -146,14 +179,8 @@ pub async fn serve(
                     }
                 }
             },
-            Some(r) = model_stream.next() => match r {
-                Ok((first, _)) => {
-                    // A late reader may be handed several old revisions at once:
-                    // they are offered highest first.
-                    let mut batch = vec![first];
-                    while let Ok(Some((msg, _))) = models.take() {
-                        batch.push(msg);
-                    }
+            Some(r) = model_batches.recv() => match r {
+                Ok(batch) => {
                     if let Some(job) = start_preparing(&controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
                         if let Some(old) = preparing.replace(job) {
                             // Superseded: it stops at its next stage; its result is dropped.
@@ -234,9 +261,62 @@ pub async fn serve(
         models_rejected = stats.models_rejected,
         foreign_heartbeats = stats.foreign_heartbeats,
         bad_stamps = stats.bad_stamps,
+        max_tick_late_ms = stats.max_tick_late as f64 * 1e-6,
+        late_ticks = stats.late_ticks,
+        max_iteration_cpu_ms = stats.max_iteration_cpu as f64 * 1e-6,
         "stopped"
     );
     Ok(())
+}
+
+/// CPU time of the calling thread, ns (0 where it cannot be read).
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0;
+    if ok {
+        ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    } else {
+        0
+    }
+}
+
+/// Reads and decodes the model subscription on a thread of its own; each item
+/// is what was there to take at once (a late reader may be handed several old
+/// revisions: they are offered highest first), or a decoding error.
+fn decode_models_off_the_loop(
+    models: ros2_client::Subscription<HsmmModel>,
+) -> Result<tokio::sync::mpsc::Receiver<Result<Vec<HsmmModel>, String>>> {
+    let (tx, rx) = tokio::sync::mpsc::channel(2);
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    std::thread::Builder::new()
+        .name("model-decoder".into())
+        .spawn(move || {
+            runtime.block_on(async move {
+                let mut stream = pin!(models.async_stream());
+                while let Some(r) = stream.next().await {
+                    let item = match r {
+                        Ok((first, _)) => {
+                            let mut batch = vec![first];
+                            while let Ok(Some((msg, _))) = models.take() {
+                                batch.push(msg);
+                            }
+                            Ok(batch)
+                        }
+                        Err(e) => Err(e.to_string()),
+                    };
+                    if tx.send(item).await.is_err() {
+                        break;
+                    }
+                }
+            })
+        })?;
+    Ok(rx)
 }
 
 /// A model being mapped and prepared on a blocking thread.
@@ -268,29 +348,31 @@ fn start_preparing(
             // Not newer than the one being prepared: nothing to do.
             return None;
         }
-        match controller.screen_model(msg) {
-            Ok(Some(model)) => {
+        match controller.precheck_model(msg) {
+            Ok(true) => {
                 if batch.len() > i + 1 {
                     debug!(
                         skipped = batch.len() - i - 1,
                         "older model samples of the same batch skipped"
                     );
                 }
+                // Conversion, validation, limits and preparation all off the loop.
                 let settings = controller.settings().clone();
                 let cancel = Cancel::new();
                 let token = cancel.clone();
                 let deadline = Instant::now() + Duration::from_nanos(settings.max_prepare_time);
+                let msg = msg.clone();
                 return Some(Preparation {
                     model_id: msg.model_id.clone(),
                     revision: msg.revision,
                     handle: tokio::task::spawn_blocking(move || {
-                        prepare_cancellable(model, &settings, &token)
+                        convert_and_prepare(&msg, &settings, &token)
                     }),
                     cancel,
                     deadline,
                 });
             }
-            Ok(None) => return None,
+            Ok(false) => return None,
             Err(e) => {
                 stats.models_rejected += 1;
                 if let Some(n) = refusals.allow("model_rejected", now) {

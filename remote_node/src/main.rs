@@ -91,9 +91,18 @@ fn run() -> Result<()> {
         NodeName::new(&namespace, &node_name)?,
         NodeOptions::new().enable_rosout(false),
     )?;
+    // The model topic on a DDS participant of its own: a participant receives on
+    // one event-loop thread, and reassembling a multi-megabyte model message
+    // there must not hold up the heartbeat.
+    let model_context = msgs::context_for_domain(domain_id)
+        .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
+    let mut model_node = model_context.new_node(
+        NodeName::new(&namespace, &format!("{node_name}_models"))?,
+        NodeOptions::new().enable_rosout(false),
+    )?;
     let result = runtime.block_on(async {
         let spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
-        let r = link::serve(&mut node, &params, settings, domain_id).await;
+        let r = link::serve(&mut node, &mut model_node, &params, settings, domain_id).await;
         if let Ok(handle) = spinner {
             handle.abort();
         }
@@ -105,7 +114,9 @@ fn run() -> Result<()> {
     // 100 ms: SIGTERM is never held up by a model.
     runtime.shutdown_timeout(std::time::Duration::from_millis(100));
     drop(node);
+    drop(model_node);
     drop(context);
+    drop(model_context);
     result
 }
 

@@ -174,9 +174,24 @@ pub fn check_limits(model: &Model, settings: &Settings) -> Result<(), ModelRejec
             found: model.dimension_names.clone(),
         });
     }
+    // `model` is valid (a `Model` from a message or a file always is; one built
+    // by hand is validated by `map` below): the limits alone.
     model
-        .validate_within(&settings.model_limits, settings.min_duration_variance)
+        .check_limits(&settings.model_limits, settings.min_duration_variance)
         .map_err(ModelRejected::OutsideLimits)
+}
+
+/// Converts (and so validates) a message, checks it against the limits, maps and
+/// prepares it: everything a model costs, for a blocking thread, stopped
+/// between stages by `cancel`.
+pub fn convert_and_prepare(
+    msg: &HsmmModel,
+    settings: &Settings,
+    cancel: &Cancel,
+) -> Result<PreparedModel, ModelRejected> {
+    let model = Model::try_from(msg)?;
+    cancel.check("after the conversion")?;
+    prepare_cancellable(model, settings, cancel)
 }
 
 /// Checks, maps and prepares a valid model (no revision check).
@@ -265,12 +280,19 @@ impl ModelCache {
     /// The cheap checks: the message is a valid model, and not the revision in
     /// use (`None`) or an older one of the same `model_id` (an error).
     pub fn screen(&self, msg: &HsmmModel) -> Result<Option<Model>, ModelRejected> {
-        let model = Model::try_from(msg)?;
-        self.check_order(model.model_id.as_str(), model.revision)?;
-        Ok(match &self.current {
-            Some(c) if c.model_id() == model.model_id && c.revision() == model.revision => None,
-            _ => Some(model),
-        })
+        if !self.is_new(&msg.model_id, msg.revision)? {
+            return Ok(None);
+        }
+        Ok(Some(Model::try_from(msg)?))
+    }
+
+    /// The order checks alone, on the message's id and revision (no conversion,
+    /// no validation: O(1)): `Ok(false)` for the revision in use, an error for an
+    /// older one.
+    pub fn is_new(&self, model_id: &str, revision: u64) -> Result<bool, ModelRejected> {
+        self.check_order(model_id, revision)?;
+        Ok(!matches!(&self.current,
+            Some(c) if c.model_id() == model_id && c.revision() == revision))
     }
 
     /// Makes a prepared model the one in use, unless a model of the same id and
