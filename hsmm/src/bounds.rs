@@ -118,7 +118,8 @@ impl Model {
         for i in 0..k {
             let steps = stay_steps(self, i, min_variance);
             let seconds = steps * self.dt;
-            if !(seconds <= limits.max_stay) {
+            // NaN (an infinite mean times dt) is outside too.
+            if seconds.is_nan() || seconds > limits.max_stay {
                 return Err(ModelError::OutsideLimit {
                     limit: "max_stay",
                     detail: format!(

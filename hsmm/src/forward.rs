@@ -190,9 +190,9 @@ impl Chain {
             live[g] = true;
         }
         while let Some(j) = stack.pop() {
-            for i in 0..k {
-                if !live[i] && self.transition(i, j) > 0.0 {
-                    live[i] = true;
+            for (i, alive) in live.iter_mut().enumerate() {
+                if !*alive && self.transition(i, j) > 0.0 {
+                    *alive = true;
                     stack.push(i);
                 }
             }

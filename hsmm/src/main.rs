@@ -327,7 +327,7 @@ fn generator(model: &Model, args: &GenerationArgs) -> Result<Generator> {
         .fold(1.0_f64, f64::max)
         .min(args.max_duration as f64);
     let cells = longest * model.state_count() as f64;
-    if !(cells <= MAX_DURATION_CELLS as f64) {
+    if cells.is_nan() || cells > MAX_DURATION_CELLS as f64 {
         bail!(
             "the duration tables would hold {cells:e} cells ({} states × {longest:e} steps), more than {MAX_DURATION_CELLS}: lower --max-duration",
             model.state_count()

@@ -114,7 +114,7 @@ proptest! {
         // Rows are (sub)probability distributions over the end states.
         for i in 0..k {
             let s: f64 = h.row(i).iter().sum();
-            prop_assert!(s <= 1.0 + 1e-9 && s >= -1e-12);
+            prop_assert!((-1e-12..=1.0 + 1e-9).contains(&s));
         }
     }
 }
