@@ -38,9 +38,11 @@ operator_node:
     # "<session>;<model_id>" (a session id chosen at start).
     heartbeat_rate: 20.0
     heartbeat_input_timeout: 0.5
-    # Joint states stamped further than this (s) from the node's clock are
-    # dropped and counted (a zero stamp is "no time").
+    # Joint states stamped more than max_stamp_skew (s) ahead of the node's
+    # clock, or more than max_stamp_age (s) behind it, are dropped and counted
+    # (a zero stamp is "no time").
     max_stamp_skew: 2.0
+    max_stamp_age: 60.0
     # Largest rate of /teleop/command (Hz); each joint state is forwarded at most
     # once (0: none).
     teleop_rate: 100.0

@@ -72,11 +72,12 @@ remote_node:
     # Who may speak: the operator session to follow (empty: the first heard;
     # see remote_node/README.md, "Pairing"), seconds the paired session must be
     # silent before another may pair (0: never); joint states and teleop
-    # commands stamped further than max_stamp_skew (s) from the node's clock
-    # are dropped and counted.
+    # commands stamped more than max_stamp_skew (s) ahead of the node's clock,
+    # or more than max_stamp_age (s) behind it, are dropped and counted.
     operator_session: ""
     pairing_timeout: 3.0
     max_stamp_skew: 2.0
+    max_stamp_age: 60.0
 
     # Limits on top of Baxter's position and velocity limits (baxter crate):
     # acceleration (rad/s^2, s0 ... w2), a fraction of the velocity limits, a

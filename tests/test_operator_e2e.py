@@ -517,7 +517,10 @@ def malformed_joint_states_are_dropped(domain):
     models = model_reader(dp)
     gate = rt.writer(dp, "/operator/recording", rt.Bool)
     states = rt.writer(dp, "/robot/joint_states", rt.JointState)
-    node = Node(domain, work, "--fresh", "--ros-args", "-p", "segmentation.enabled:=false")
+    # The stamps below run ahead of the clock (50 Hz stamps written at ~200 Hz):
+    # allow that (max_stamp_skew), this scenario is about malformed messages.
+    node = Node(domain, work, "--fresh", "--ros-args", "-p", "segmentation.enabled:=false",
+                "-p", "max_stamp_skew:=30.0")
     try:
         node.wait_running()
         wait_until(lambda: states.get_matched_subscriptions() and gate.get_matched_subscriptions(),
@@ -561,8 +564,8 @@ def malformed_joint_states_are_dropped(domain):
             node.stop(signal.SIGKILL)
     stats = node.stopped_stats()
     dropped = [int(x) for x in re.findall(r"\d+", stats["dropped"])]
-    # [missing joint, duplicate joint, length mismatch, not finite, stale stamp]
-    assert dropped == [sent["missing"], 0, sent["length"], sent["nan"], 0], (dropped, sent)
+    # [missing joint, duplicate joint, length mismatch, not finite, stale stamp, bad stamp]
+    assert dropped == [sent["missing"], 0, sent["length"], sent["nan"], 0, 0], (dropped, sent)
     assert int(stats["joint_states"]) == len(good_times)
     assert node.text().count("joint state dropped") <= 3 * 2 + 3, "warnings are rate-limited"
     demo = learned[0]

@@ -103,17 +103,19 @@ impl Chain {
         &self.durations
     }
 
-    /// States from which `goal` can be reached (the goal included).
+    /// States from which `goal` can be reached (the goal included): a search
+    /// backwards from the goal, `O(K²)` whatever the chain (repeating forward
+    /// sweeps until nothing changes took `O(K³)` on a cycle: seconds at 512
+    /// states, in the control tick that plans).
     pub fn reaching(&self, goal: usize) -> Vec<bool> {
         let mut reach = vec![false; self.k];
         reach[goal] = true;
-        let mut changed = true;
-        while changed {
-            changed = false;
-            for i in 0..self.k {
-                if !reach[i] && (0..self.k).any(|j| reach[j] && self.can_move(i, j)) {
-                    reach[i] = true;
-                    changed = true;
+        let mut stack = vec![goal];
+        while let Some(j) = stack.pop() {
+            for (i, r) in reach.iter_mut().enumerate() {
+                if !*r && self.can_move(i, j) {
+                    *r = true;
+                    stack.push(i);
                 }
             }
         }

@@ -50,7 +50,7 @@ pub enum StampError {
     #[error("stamp nanosec = {0} is not below 1e9")]
     BadNanosec(u32),
     /// Further from the node's clock than the allowed skew.
-    #[error("stamp {stamp_s:.3} s is {skew_ms} ms from the node's clock (allowed: {max_ms} ms)")]
+    #[error("stamp {stamp_s:.3} s is {skew_ms} ms from the node's clock (allowed: {max_ms} ms; negative: behind)")]
     Skewed {
         stamp_s: f64,
         skew_ms: i64,
@@ -59,14 +59,23 @@ pub enum StampError {
 }
 
 /// Checks a non-zero stamp against the node's clock `now` (both in ns since the
-/// epoch): `nanosec < 10⁹` and `|stamp − now| ≤ max_skew`. The zero stamp
-/// ("no time") is for the caller to treat; it is checked like any other here.
-pub fn check_stamp(stamp: Time, now_ns: i64, max_skew_ns: i64) -> Result<i64, StampError> {
+/// epoch): `nanosec < 10⁹`, at most `max_ahead` ns ahead of `now` (a clock
+/// running ahead, or a forged stamp) and at most `max_age` ns behind it (a
+/// message that waited in a queue is older than the clock, so this bound is
+/// looser). The zero stamp ("no time") is for the caller to treat; it is
+/// checked like any other here.
+pub fn check_stamp(
+    stamp: Time,
+    now_ns: i64,
+    max_ahead_ns: i64,
+    max_age_ns: i64,
+) -> Result<i64, StampError> {
     if stamp.nanosec >= 1_000_000_000 {
         return Err(StampError::BadNanosec(stamp.nanosec));
     }
     let t = stamp.to_nanos();
     let skew = t.saturating_sub(now_ns);
+    let max_skew_ns = if skew > 0 { max_ahead_ns } else { max_age_ns };
     if skew.saturating_abs() > max_skew_ns {
         return Err(StampError::Skewed {
             stamp_s: t as f64 * 1e-9,
@@ -96,29 +105,45 @@ mod tests {
     fn stamps_are_checked_against_the_clock() {
         let now = 1_765_000_000 * 1_000_000_000i64;
         let skew = 2_000_000_000;
+        let age = 60_000_000_000;
         let ok = Time::from_nanos(now + 1_500_000_000);
-        assert_eq!(check_stamp(ok, now, skew), Ok(ok.to_nanos()));
+        assert_eq!(check_stamp(ok, now, skew, age), Ok(ok.to_nanos()));
         let ahead = Time::from_nanos(now + 3600 * 1_000_000_000);
         assert!(matches!(
-            check_stamp(ahead, now, skew),
+            check_stamp(ahead, now, skew, age),
             Err(StampError::Skewed { .. })
         ));
+        let ahead3 = Time::from_nanos(now + 3 * 1_000_000_000);
+        assert!(check_stamp(ahead3, now, skew, age).is_err());
+        // Waited in a queue for 3 s: taken; an hour: not.
         let behind = Time::from_nanos(now - 3 * 1_000_000_000);
-        assert!(check_stamp(behind, now, skew).is_err());
+        assert!(check_stamp(behind, now, skew, age).is_ok());
+        let old = Time::from_nanos(now - 3600 * 1_000_000_000);
+        assert!(check_stamp(old, now, skew, age).is_err());
         let far = Time {
             sec: i32::MAX,
             nanosec: 999_999_999,
         };
-        assert!(check_stamp(far, now, skew).is_err());
+        assert!(check_stamp(far, now, skew, age).is_err());
         let bad = Time {
             sec: 1,
             nanosec: 1_000_000_000,
         };
         assert_eq!(
-            check_stamp(bad, now, skew),
+            check_stamp(bad, now, skew, age),
             Err(StampError::BadNanosec(1_000_000_000))
         );
         // Extreme clocks do not overflow.
-        assert!(check_stamp(far, i64::MIN, skew).is_err());
+        assert!(check_stamp(far, i64::MIN, skew, age).is_err());
+        assert!(check_stamp(
+            Time {
+                sec: i32::MIN,
+                nanosec: 0
+            },
+            i64::MAX,
+            skew,
+            age
+        )
+        .is_err());
     }
 }

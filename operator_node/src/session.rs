@@ -379,8 +379,9 @@ impl OperatorSession {
             return;
         }
         if msg.header.stamp != Time::ZERO {
-            let skew = self.settings.max_stamp_skew_ns as i64;
-            if let Err(e) = msgs::check_stamp(msg.header.stamp, wall_ns, skew) {
+            let ahead = self.settings.max_stamp_skew_ns as i64;
+            let age = self.settings.max_stamp_age_ns as i64;
+            if let Err(e) = msgs::check_stamp(msg.header.stamp, wall_ns, ahead, age) {
                 self.drop_input(
                     now,
                     Dropped {

@@ -50,9 +50,12 @@ pub struct Config {
     /// The heartbeat stops when no joint state was accepted for this long,
     /// seconds (a blind operator is not reported alive); 0: beat regardless.
     pub heartbeat_input_timeout: f64,
-    /// Joint states whose header stamp is further than this (seconds) from the
-    /// node's clock are dropped and counted (a zero stamp is "no time").
+    /// Joint states whose header stamp is further than this (seconds) ahead of
+    /// the node's clock are dropped and counted (a zero stamp is "no time").
     pub max_stamp_skew: f64,
+    /// ... or older than this (seconds): a message may wait in a queue while the
+    /// node is busy, so this bound is looser.
+    pub max_stamp_age: f64,
     /// Largest rate of `/teleop/command`, Hz; each joint state is forwarded at
     /// most once; 0: none.
     pub teleop_rate: f64,
@@ -105,6 +108,7 @@ impl Default for Config {
             heartbeat_rate: 20.0,
             heartbeat_input_timeout: 0.5,
             max_stamp_skew: 2.0,
+            max_stamp_age: 60.0,
             teleop_rate: 100.0,
             model_publish_rate: 2.0,
             segmentation_enabled: true,
@@ -183,6 +187,7 @@ pub struct Settings {
     /// `None`: the heartbeat does not depend on the input.
     pub heartbeat_input_timeout_ns: Option<u64>,
     pub max_stamp_skew_ns: u64,
+    pub max_stamp_age_ns: u64,
     pub teleop_period_ns: Option<u64>,
     /// `None`: publish only at the end of a demonstration.
     pub model_publish_interval_ns: Option<u64>,
@@ -339,6 +344,13 @@ impl Config {
         if skew == 0.0 {
             return Err(bad("max_stamp_skew", "0 s: allow some skew, e.g. 2"));
         }
+        let age = non_negative("max_stamp_age", self.max_stamp_age, "s")?;
+        if age < skew {
+            return Err(bad(
+                "max_stamp_age",
+                format!("{age} s is less than max_stamp_skew ({skew} s)"),
+            ));
+        }
         let model_publish_interval_ns = period("model_publish_rate", self.model_publish_rate)?;
 
         let start_speed = non_negative("segmentation.start_speed", self.start_speed, "rad/s")?;
@@ -396,6 +408,7 @@ impl Config {
             heartbeat_input_timeout_ns: (input_timeout > 0.0)
                 .then(|| nanos(input_timeout.min(1e9))),
             max_stamp_skew_ns: nanos(skew.min(1e9)),
+            max_stamp_age_ns: nanos(age.min(1e9)),
             teleop_period_ns,
             model_publish_interval_ns,
             segmentation,

@@ -137,10 +137,12 @@ pub struct RemoteParams {
     /// Seconds the paired session must be silent before another may pair; 0:
     /// never (only a restart or `operator_session` changes the pairing).
     pub pairing_timeout: f64,
-    /// Joint states (and teleop commands) whose header stamp is further than
-    /// this (seconds) from the node's clock are dropped and counted (a zero
-    /// stamp is taken as "no time" and not checked).
+    /// Joint states (and teleop commands) whose header stamp is more than this
+    /// (seconds) ahead of the node's clock are dropped and counted (a zero
+    /// stamp is taken as "no time" and not checked) ...
     pub max_stamp_skew: f64,
+    /// ... or more than this behind it.
+    pub max_stamp_age: f64,
     /// Acceleration limits, rad/s², `s0 … w2`.
     pub acceleration_limits: Vec<f64>,
     /// Fraction of Baxter's velocity limits the reference may use, in (0, 1].
@@ -206,6 +208,7 @@ impl Default for RemoteParams {
             operator_session: String::new(),
             pairing_timeout: 3.0,
             max_stamp_skew: 2.0,
+            max_stamp_age: 60.0,
             acceleration_limits: vec![2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
             velocity_scale: 1.0,
             position_margin: 0.0,
@@ -313,6 +316,8 @@ pub struct Settings {
     pub pairing_timeout: Nanos,
     /// ns.
     pub max_stamp_skew: Nanos,
+    /// ns.
+    pub max_stamp_age: Nanos,
     pub limits: Limits,
     pub settle_velocity: f64,
     pub settle_position: f64,
@@ -436,6 +441,7 @@ impl RemoteParams {
         let max_prepare_time = positive("max_prepare_time", self.max_prepare_time)?;
         let pairing_timeout = non_negative("pairing_timeout", self.pairing_timeout)?;
         let max_stamp_skew = positive("max_stamp_skew", self.max_stamp_skew)?;
+        let max_stamp_age = positive("max_stamp_age", self.max_stamp_age)?;
         if self.operator_session.contains(';')
             || self.operator_session.chars().any(char::is_control)
         {
@@ -496,6 +502,7 @@ impl RemoteParams {
                 .then(|| self.operator_session.clone()),
             pairing_timeout: secs_to_nanos(pairing_timeout),
             max_stamp_skew: secs_to_nanos(max_stamp_skew),
+            max_stamp_age: secs_to_nanos(max_stamp_age),
             limits,
             settle_velocity: positive("settle_velocity", self.settle_velocity)?,
             settle_position: positive("settle_position", self.settle_position)?,

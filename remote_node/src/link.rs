@@ -71,7 +71,10 @@ pub async fn serve(
     let mut warnings = RateLimiter::new(1_000_000_000);
     // Model refusals name the reason: up to 10 a second, the rest counted.
     let mut refusals = RateLimiter::with_burst(1_000_000_000, 10);
-    let max_skew = controller.settings().max_stamp_skew as i64;
+    let max_skew = (
+        controller.settings().max_stamp_skew as i64,
+        controller.settings().max_stamp_age as i64,
+    );
     let mut stats = Stats::default();
 
     let mut state_stream = pin!(states.async_stream());
@@ -424,7 +427,7 @@ fn install(
 /// warned about at a limited rate.
 fn stamp_ok(
     msg: &JointState,
-    max_skew: i64,
+    (max_ahead, max_age): (i64, i64),
     stats: &mut Stats,
     warnings: &mut RateLimiter,
     now: Nanos,
@@ -432,7 +435,7 @@ fn stamp_ok(
     if msg.header.stamp == Time::ZERO {
         return true;
     }
-    match msgs::check_stamp(msg.header.stamp, Time::now().to_nanos(), max_skew) {
+    match msgs::check_stamp(msg.header.stamp, Time::now().to_nanos(), max_ahead, max_age) {
         Ok(_) => true,
         Err(e) => {
             stats.bad_stamps += 1;

@@ -213,3 +213,46 @@ proptest! {
         }
     }
 }
+
+/// Figures for the README (no assertion on time): the cost of screening and
+/// preparing slow-mixing models off the loop, and the longest control tick
+/// with each installed.
+///
+/// `cargo test -p remote_node --test bounded preparation_figures -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn preparation_figures() {
+    use std::time::Instant;
+    for k in [100usize, 300, 512] {
+        let params = RemoteParams::default();
+        let mut t: Nanos = 1_000 * MS;
+        let mut c = controller(&params, t);
+        let msg = HsmmModel::from(&slow_mixing(k, 1e-12));
+        let s = Instant::now();
+        let model = Model::try_from(&msg).unwrap();
+        let convert = s.elapsed();
+        let s = Instant::now();
+        let p = remote_node::model_cache::prepare(model, c.settings()).unwrap();
+        let prepare = s.elapsed();
+        c.handle_prepared(t, p).unwrap();
+        let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
+        let mut trace = Trace::default();
+        let mut worst = std::time::Duration::ZERO;
+        for step in 0..200 {
+            if step < 100 && step % 5 == 0 {
+                c.handle_heartbeat(t);
+            }
+            arm.step(0.01);
+            c.handle_joint_state(t, &arm.state()).unwrap();
+            let s = Instant::now();
+            if let Some(cmd) = poll(&mut c, t, &mut trace) {
+                arm.held = Some(cmd);
+            }
+            worst = worst.max(s.elapsed());
+            t += 10 * MS;
+        }
+        println!(
+            "K = {k}: convert + validate {convert:?}, prepare {prepare:?}, longest tick {worst:?} (teleop status and the switch to autonomous included)"
+        );
+    }
+}
