@@ -118,14 +118,22 @@ pub async fn serve(
             match command_pub.publish(cmd.to_message()) {
                 Ok(()) => stats.commands += 1,
                 Err(WriteError::WouldBlock { .. }) => stats.dropped += 1,
-                Err(e) => warn!("cannot publish the joint command: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("publish_command", t) {
+                        warn!(held_back = n, "cannot publish the joint command: {e}");
+                    }
+                }
             }
         }
         while let Some(status) = controller.poll_status(t) {
             match status_pub.publish(status.to_message(Time::now())) {
                 Ok(()) => stats.statuses += 1,
                 Err(WriteError::WouldBlock { .. }) => stats.dropped += 1,
-                Err(e) => warn!("cannot publish the status: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("publish_status", t) {
+                        warn!(held_back = n, "cannot publish the status: {e}");
+                    }
+                }
             }
         }
         while let Some(event) = controller.poll_event() {
@@ -220,7 +228,11 @@ pub async fn serve(
                             warn!(held_back = n, "model rejected, keeping the model in use: {}", escape(&e.to_string()));
                         }
                     }
-                    Some(Err(e)) => warn!("model preparation failed: {e}"),
+                    Some(Err(e)) => {
+                        if let Some(n) = warnings.allow("preparation_failed", now()) {
+                            warn!(held_back = n, "model preparation failed: {e}");
+                        }
+                    }
                     None => if let Some(job) = job {
                         // Over max_prepare_time: stopped at its next stage, refused.
                         job.cancel.cancel();
