@@ -8,6 +8,8 @@
 //!
 //! # Layout
 //! - [`model`]: `θ*`, the learned model, and its validation ([`Model::validate`]).
+//! - [`bounds`]: work limits ([`Limits`], [`Model::validate_within`]): what a
+//!   model may cost its consumer.
 //! - [`file`]: the model's JSON format.
 //! - [`learner`]: Algorithm 1, the online learner (DP-means + MAP updates,
 //!   transition, start and duration statistics).
@@ -28,6 +30,7 @@
 //!   both share (log-densities, regularised M-step, k-means++).
 //! - [`compare`]: two models of the same data side by side (Hungarian matching).
 
+pub mod bounds;
 pub mod compare;
 pub mod duration;
 pub mod em;
@@ -44,6 +47,7 @@ pub mod model;
 pub mod rest;
 pub mod structure;
 
+pub use bounds::Limits;
 pub use compare::{compare, Comparison};
 pub use duration::{DurationModel, DurationSettings};
 pub use em::{EmError, EmResult, EmSettings, Init};

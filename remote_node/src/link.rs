@@ -8,12 +8,13 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use futures::StreamExt;
 use msgs::{qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, Time};
-use remote_node::model_cache::prepare;
+use remote_node::model_cache::{convert_and_prepare, Cancel};
 use remote_node::{
     Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
     RemoteParams, Settings,
 };
 use ros2_client::{Node, Publisher, WriteError};
+use rosnode::escape;
 use tracing::{debug, info, warn};
 
 /// Counts for the last log line.
@@ -24,11 +25,21 @@ struct Stats {
     dropped: u64,
     models_accepted: u64,
     models_rejected: u64,
+    foreign_heartbeats: u64,
+    /// The latest a control tick ran after it was due, ns.
+    max_tick_late: Nanos,
+    /// Ticks later than one period.
+    late_ticks: u64,
+    /// The most CPU time one loop iteration took, ns.
+    max_iteration_cpu: u64,
+    /// Joint states and teleop commands dropped for their stamp.
+    bad_stamps: u64,
 }
 
 /// Runs the node until Ctrl-C / SIGTERM.
 pub async fn serve(
     node: &mut Node,
+    model_node: &mut Node,
     params: &RemoteParams,
     settings: Settings,
     domain_id: u16,
@@ -43,7 +54,7 @@ pub async fn serve(
     let states = subscription::<JointState>(node, &params.joint_states_topic, qos::sensor())?;
     let teleop = subscription::<JointState>(node, &params.teleop_command_topic, qos::sensor())?;
     let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::ros_default())?;
-    let models = subscription::<HsmmModel>(node, &params.model_topic, qos::latched())?;
+    let models = subscription::<HsmmModel>(model_node, &params.model_topic, qos::latched())?;
     let goals = subscription::<Int32>(node, &params.goal_topic, qos::ros_default())?;
 
     let origin = Instant::now();
@@ -58,32 +69,71 @@ pub async fn serve(
         "remote_node running"
     );
     let mut warnings = RateLimiter::new(1_000_000_000);
+    // Model refusals name the reason: up to 10 a second, the rest counted.
+    let mut refusals = RateLimiter::with_burst(1_000_000_000, 10);
+    let max_skew = (
+        controller.settings().max_stamp_skew as i64,
+        controller.settings().max_stamp_age as i64,
+    );
     let mut stats = Stats::default();
 
     let mut state_stream = pin!(states.async_stream());
     let mut teleop_stream = pin!(teleop.async_stream());
     let mut heartbeat_stream = pin!(heartbeat.async_stream());
-    let mut model_stream = pin!(models.async_stream());
+    // Model messages are decoded on a thread of their own: a 600-state message is
+    // 3 MB of CDR (137 ms to decode in a debug build), which must not delay a
+    // control tick.
+    let mut model_batches = decode_models_off_the_loop(models)?;
     let mut goal_stream = pin!(goals.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
-    // A model being prepared off the loop, and the batch that came in meanwhile.
+    // A model being prepared off the loop (a newer one supersedes it).
     let mut preparing: Option<Preparation> = None;
-    let mut queued: Option<Vec<HsmmModel>> = None;
 
+    let mut cpu_at_top = thread_cpu_ns();
     loop {
+        // CPU time the loop thread spent since the last top: the work of one
+        // iteration (waiting in the select costs none). Whatever the model, it
+        // must stay below a control period; the largest is logged at the end.
+        let cpu = thread_cpu_ns();
+        stats.max_iteration_cpu = stats.max_iteration_cpu.max(cpu.saturating_sub(cpu_at_top));
+        cpu_at_top = cpu;
         let t = now();
+        // How late this tick runs (work on the loop, or the machine not running
+        // the node): the largest is logged at the end, a late one warned about.
+        if t >= controller.next_tick() {
+            let late = t - controller.next_tick();
+            stats.max_tick_late = stats.max_tick_late.max(late);
+            if late > controller.settings().period {
+                stats.late_ticks += 1;
+                if let Some(n) = warnings.allow("late_tick", t) {
+                    warn!(
+                        held_back = n,
+                        late_ms = late as f64 * 1e-6,
+                        "control tick late"
+                    );
+                }
+            }
+        }
         if let Some(cmd) = controller.poll_command(t) {
             match command_pub.publish(cmd.to_message()) {
                 Ok(()) => stats.commands += 1,
                 Err(WriteError::WouldBlock { .. }) => stats.dropped += 1,
-                Err(e) => warn!("cannot publish the joint command: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("publish_command", t) {
+                        warn!(held_back = n, "cannot publish the joint command: {e}");
+                    }
+                }
             }
         }
         while let Some(status) = controller.poll_status(t) {
             match status_pub.publish(status.to_message(Time::now())) {
                 Ok(()) => stats.statuses += 1,
                 Err(WriteError::WouldBlock { .. }) => stats.dropped += 1,
-                Err(e) => warn!("cannot publish the status: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("publish_status", t) {
+                        warn!(held_back = n, "cannot publish the status: {e}");
+                    }
+                }
             }
         }
         while let Some(event) = controller.poll_event() {
@@ -93,72 +143,130 @@ pub async fn serve(
         tokio::select! {
             Some(r) = state_stream.next() => match r {
                 Ok((msg, _)) => {
+                    if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
+                        continue;
+                    }
                     if let Err(e) = controller.handle_joint_state(now(), &msg) {
                         if let Some(n) = warnings.allow("joint_states", now()) {
                             warn!(held_back = n, "ignored a joint state: {e}");
                         }
                     }
                 }
-                Err(e) => warn!("joint state not decoded: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("joint_state_decode", now()) {
+                        warn!(held_back = n, "joint state not decoded: {e}");
+                    }
+                }
             },
             Some(r) = teleop_stream.next() => match r {
                 Ok((msg, _)) => {
+                    if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
+                        continue;
+                    }
                     if let Err(e) = controller.handle_teleop_command(now(), &msg) {
                         if let Some(n) = warnings.allow("teleop_command", now()) {
                             warn!(held_back = n, "ignored a teleop command: {e}");
                         }
                     }
                 }
-                Err(e) => warn!("teleop command not decoded: {e}"),
-            },
-            Some(r) = heartbeat_stream.next() => match r {
-                Ok(_) => controller.handle_heartbeat(now()),
-                Err(e) => warn!("heartbeat not decoded: {e}"),
-            },
-            Some(r) = model_stream.next() => match r {
-                Ok((first, _)) => {
-                    // A late reader may be handed several old revisions at once:
-                    // they are offered highest first.
-                    let mut batch = vec![first];
-                    while let Ok(Some((msg, _))) = models.take() {
-                        batch.push(msg);
-                    }
-                    match &preparing {
-                        Some(_) => queued = Some(batch),
-                        None => preparing = start_preparing(&controller, batch, &mut stats),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("teleop_decode", now()) {
+                        warn!(held_back = n, "teleop command not decoded: {e}");
                     }
                 }
-                Err(e) => warn!("model message not decoded: {e}"),
+            },
+            Some(r) = heartbeat_stream.next() => match r {
+                Ok((beat, _)) => {
+                    if let Err(e) = controller.handle_heartbeat_from(now(), &beat.frame_id) {
+                        stats.foreign_heartbeats += 1;
+                        if let Some(n) = warnings.allow("foreign_heartbeat", now()) {
+                            warn!(held_back = n, "{}", escape(&e.to_string()));
+                        }
+                    }
+                }
+                Err(e) => {
+                    if let Some(n) = warnings.allow("heartbeat_decode", now()) {
+                        warn!(held_back = n, "heartbeat not decoded: {e}");
+                    }
+                }
+            },
+            Some(r) = model_batches.recv() => match r {
+                Ok(batch) => {
+                    if let Some(job) = start_preparing(&controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
+                        if let Some(old) = preparing.replace(job) {
+                            // Superseded: it stops at its next stage; its result is dropped.
+                            old.cancel.cancel();
+                            debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
+                        }
+                    }
+                }
+                Err(e) => {
+                    stats.models_rejected += 1;
+                    if let Some(n) = warnings.allow("model_decode", now()) {
+                        warn!(held_back = n, "model message not decoded: {e}");
+                    }
+                }
             },
             Some(done) = async {
                 match &mut preparing {
-                    Some(job) => Some(job.await),
+                    Some(job) => {
+                        let deadline = tokio::time::sleep_until(job.deadline.into());
+                        tokio::select! {
+                            r = &mut job.handle => Some(Some(r)),
+                            _ = deadline => Some(None),
+                        }
+                    }
                     None => std::future::pending().await,
                 }
             } => {
-                preparing = None;
+                let job = preparing.take();
                 match done {
-                    Ok(Ok(prepared)) => install(&mut controller, prepared, now(), &mut stats),
-                    Ok(Err(e)) => {
+                    Some(Ok(Ok(prepared))) => install(&mut controller, prepared, now(), &mut stats),
+                    Some(Ok(Err(e))) => {
                         stats.models_rejected += 1;
-                        warn!("model rejected, keeping the model in use: {e}");
+                        if let Some(n) = refusals.allow("model_rejected", now()) {
+                            warn!(held_back = n, "model rejected, keeping the model in use: {}", escape(&e.to_string()));
+                        }
                     }
-                    Err(e) => warn!("model preparation failed: {e}"),
-                }
-                if let Some(batch) = queued.take() {
-                    preparing = start_preparing(&controller, batch, &mut stats);
+                    Some(Err(e)) => {
+                        if let Some(n) = warnings.allow("preparation_failed", now()) {
+                            warn!(held_back = n, "model preparation failed: {e}");
+                        }
+                    }
+                    None => if let Some(job) = job {
+                        // Over max_prepare_time: stopped at its next stage, refused.
+                        job.cancel.cancel();
+                        stats.models_rejected += 1;
+                        warn!(
+                            model_id = %escape(&job.model_id),
+                            revision = job.revision,
+                            "model refused: its preparation took longer than max_prepare_time"
+                        );
+                    },
                 }
             },
             Some(r) = goal_stream.next() => match r {
                 Ok((msg, _)) => match controller.handle_goal(now(), msg.data) {
                     Ok(()) => info!(goal = msg.data, "goal set (-1: infer)"),
-                    Err(e) => warn!("ignored goal {}: {e}", msg.data),
+                    Err(e) => {
+                        if let Some(n) = warnings.allow("goal", now()) {
+                            warn!(held_back = n, "ignored goal {}: {e}", msg.data);
+                        }
+                    }
                 },
-                Err(e) => warn!("goal not decoded: {e}"),
+                Err(e) => {
+                    if let Some(n) = warnings.allow("goal_decode", now()) {
+                        warn!(held_back = n, "goal not decoded: {e}");
+                    }
+                }
             },
             _ = tokio::time::sleep_until(deadline.into()) => {}
             _ = &mut shutdown => break,
         }
+    }
+    if let Some(job) = preparing.take() {
+        // Not waited for: the runtime is shut down with a 100 ms timeout.
+        job.cancel.cancel();
     }
     info!(
         commands = stats.commands,
@@ -166,46 +274,131 @@ pub async fn serve(
         dropped = stats.dropped,
         models_accepted = stats.models_accepted,
         models_rejected = stats.models_rejected,
+        foreign_heartbeats = stats.foreign_heartbeats,
+        bad_stamps = stats.bad_stamps,
+        max_tick_late_ms = stats.max_tick_late as f64 * 1e-6,
+        late_ticks = stats.late_ticks,
+        max_iteration_cpu_ms = stats.max_iteration_cpu as f64 * 1e-6,
         "stopped"
     );
     Ok(())
 }
 
+/// CPU time of the calling thread, ns (0 where it cannot be read).
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0;
+    if ok {
+        ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    } else {
+        0
+    }
+}
+
+/// Reads and decodes the model subscription on a thread of its own; each item
+/// is what was there to take at once (a late reader may be handed several old
+/// revisions: they are offered highest first), or a decoding error.
+fn decode_models_off_the_loop(
+    models: ros2_client::Subscription<HsmmModel>,
+) -> Result<tokio::sync::mpsc::Receiver<Result<Vec<HsmmModel>, String>>> {
+    let (tx, rx) = tokio::sync::mpsc::channel(2);
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    std::thread::Builder::new()
+        .name("model-decoder".into())
+        .spawn(move || {
+            runtime.block_on(async move {
+                let mut stream = pin!(models.async_stream());
+                while let Some(r) = stream.next().await {
+                    let item = match r {
+                        Ok((first, _)) => {
+                            let mut batch = vec![first];
+                            while let Ok(Some((msg, _))) = models.take() {
+                                batch.push(msg);
+                            }
+                            Ok(batch)
+                        }
+                        Err(e) => Err(e.to_string()),
+                    };
+                    if tx.send(item).await.is_err() {
+                        break;
+                    }
+                }
+            })
+        })?;
+    Ok(rx)
+}
+
 /// A model being mapped and prepared on a blocking thread.
-type Preparation = tokio::task::JoinHandle<Result<PreparedModel, ModelRejected>>;
+struct Preparation {
+    handle: tokio::task::JoinHandle<Result<PreparedModel, ModelRejected>>,
+    cancel: Cancel,
+    model_id: String,
+    revision: u64,
+    /// Abandoned (cancelled, the model refused) after this.
+    deadline: Instant,
+}
 
 /// Screens a batch of model messages, highest revision first (of the model_id
-/// received last), and starts preparing the first that passes; a duplicate or
-/// a stale one ends the batch, an invalid one is reported and the next is tried.
+/// received last), and starts preparing the first that passes and is newer
+/// than the one being prepared (if any); a duplicate or a stale one ends the
+/// batch, an invalid one is reported and the next is tried.
 fn start_preparing(
     controller: &RemoteController,
     mut batch: Vec<HsmmModel>,
+    running: Option<&Preparation>,
     stats: &mut Stats,
+    refusals: &mut RateLimiter,
+    now: Nanos,
 ) -> Option<Preparation> {
     let newest_id = batch.last().map(|m| m.model_id.clone()).unwrap_or_default();
     batch.sort_by_key(|m| (m.model_id != newest_id, std::cmp::Reverse(m.revision)));
     for (i, msg) in batch.iter().enumerate() {
-        match controller.screen_model(msg) {
-            Ok(Some(model)) => {
+        if running.is_some_and(|r| r.model_id == msg.model_id && msg.revision <= r.revision) {
+            // Not newer than the one being prepared: nothing to do.
+            return None;
+        }
+        match controller.precheck_model(msg) {
+            Ok(true) => {
                 if batch.len() > i + 1 {
                     debug!(
                         skipped = batch.len() - i - 1,
                         "older model samples of the same batch skipped"
                     );
                 }
+                // Conversion, validation, limits and preparation all off the loop.
                 let settings = controller.settings().clone();
-                return Some(tokio::task::spawn_blocking(move || {
-                    prepare(model, &settings)
-                }));
+                let cancel = Cancel::new();
+                let token = cancel.clone();
+                let deadline = Instant::now() + Duration::from_nanos(settings.max_prepare_time);
+                let msg = msg.clone();
+                return Some(Preparation {
+                    model_id: msg.model_id.clone(),
+                    revision: msg.revision,
+                    handle: tokio::task::spawn_blocking(move || {
+                        convert_and_prepare(&msg, &settings, &token)
+                    }),
+                    cancel,
+                    deadline,
+                });
             }
-            Ok(None) => return None,
+            Ok(false) => return None,
             Err(e) => {
                 stats.models_rejected += 1;
-                warn!(
-                    model_id = %msg.model_id,
-                    revision = msg.revision,
-                    "model rejected, keeping the model in use: {e}"
-                );
+                if let Some(n) = refusals.allow("model_rejected", now) {
+                    warn!(
+                        model_id = %escape(&msg.model_id),
+                        revision = msg.revision,
+                        held_back = n,
+                        "model rejected, keeping the model in use: {}",
+                        escape(&e.to_string())
+                    );
+                }
                 if matches!(e, ModelRejected::Stale { .. }) {
                     return None;
                 }
@@ -228,18 +421,71 @@ fn install(
             states,
         }) => {
             stats.models_accepted += 1;
-            info!(%model_id, revision, states, "model in use");
+            info!(model_id = %escape(&model_id), revision, states, "model in use");
         }
         Ok(ModelUpdate::Duplicate) => {}
         Err(e) => {
             stats.models_rejected += 1;
-            warn!("model rejected, keeping the model in use: {e}");
+            warn!(
+                "model rejected, keeping the model in use: {}",
+                escape(&e.to_string())
+            );
+        }
+    }
+}
+
+/// A joint state's stamp is zero ("no time") or well formed and within
+/// `max_skew` ns of the node's clock; otherwise it is dropped, counted and
+/// warned about at a limited rate.
+fn stamp_ok(
+    msg: &JointState,
+    (max_ahead, max_age): (i64, i64),
+    stats: &mut Stats,
+    warnings: &mut RateLimiter,
+    now: Nanos,
+) -> bool {
+    if msg.header.stamp == Time::ZERO {
+        return true;
+    }
+    match msgs::check_stamp(msg.header.stamp, Time::now().to_nanos(), max_ahead, max_age) {
+        Ok(_) => true,
+        Err(e) => {
+            stats.bad_stamps += 1;
+            if let Some(n) = warnings.allow("stamp", now) {
+                warn!(
+                    held_back = n,
+                    dropped = stats.bad_stamps,
+                    "joint state dropped: {e}"
+                );
+            }
+            false
         }
     }
 }
 
 fn log_event(event: &Event, warnings: &mut RateLimiter) {
     match event {
+        Event::Paired {
+            session,
+            model_id,
+            previous,
+            dropped_model,
+            ..
+        } => {
+            let model_id = model_id.as_deref().map_or("(any)".into(), escape);
+            match previous {
+                Some(p) => warn!(
+                    session = %escape(session),
+                    %model_id,
+                    previous = %escape(p),
+                    dropped_model,
+                    "paired with a new operator session (the previous one was silent for pairing_timeout)"
+                ),
+                None => {
+                    info!(session = %escape(session), %model_id, dropped_model, "paired with the operator session")
+                }
+            }
+        }
         Event::ModeChanged { at, from, to } => {
             info!(
                 at_s = *at as f64 * 1e-9,
@@ -261,7 +507,14 @@ fn log_event(event: &Event, warnings: &mut RateLimiter) {
             steps,
             "autonomous motion planned"
         ),
-        Event::PlanFailed { error, .. } => warn!("cannot finish the task alone, holding: {error}"),
+        Event::PlanFailed { at, error } => {
+            if let Some(n) = warnings.allow("plan_failed", *at) {
+                warn!(
+                    held_back = n,
+                    "cannot finish the task alone, holding: {error}"
+                );
+            }
+        }
         Event::Resynced { at, error } => {
             if let Some(n) = warnings.allow("resync", *at) {
                 warn!(
