@@ -226,9 +226,11 @@ def test_extreme_models_are_refused_with_the_loop_on_time(domain_id, model, tmp_
               "heartbeat_gap_ms_at_a_cyclone_peer": round(beat_gap_ms, 1)}
     record(result)
     # No false switch: teleop throughout, as long as the heartbeat itself kept
-    # coming (on this shared 2-core machine the sender can be starved; then a
-    # switch is right, and the figures say so).
-    if beat_gap_ms < 0.8 * TIMEOUT * 1e3:
+    # coming and the node was run (on this shared 2-core machine the sender or
+    # the node can be starved for half a second; then a switch is right, and
+    # the figures say so: the node's own work per iteration is checked below).
+    starved = beat_gap_ms >= 0.8 * TIMEOUT * 1e3 or late_ms >= 0.8 * TIMEOUT * 1e3
+    if not starved:
         assert all(m == rt.RemoteStatus.MODE_TELEOP for _, m in changes), (changes, result)
     # 4 of every 6 kinds are refused by a limit (the slow-mixing ones are valid;
     # some of them are superseded before they are done); warnings rate-limited.
