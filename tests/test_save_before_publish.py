@@ -1,0 +1,131 @@
+"""Saved before seen, with the saver on its own thread (issue 13): kill -9 the
+moment a reader sees a new revision, while operator_node learns, saves and
+publishes back to back; no reader may ever have seen a revision newer than the one
+in the file.
+
+operator_node saves on a thread of its own and publishes a revision only when a save
+of it (or of a newer one) has finished. Here trajectory demonstrations arrive every
+0.1 s (each a new revision of a model growing to ~160 states), a latched reader
+collects every model message, and the node is killed with SIGKILL as soon as the
+reader has received a seeded random number (3–10) of models, i.e. a few
+milliseconds after a publication, well within the save of the next one; the next
+run resumes from the file. Per run: the file parses, and the highest revision any
+reader received is at most the file's revision (with the same model id). A node
+that published at the start of the save instead of its end fails this (tried).
+
+    tests/isolated.sh .venv/bin/python -m pytest -q tests/test_save_before_publish.py
+"""
+
+import itertools
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from world import hotstab
+from world import ros_types as rt
+from world.demonstrator import trajectory_message
+
+REPO = Path(__file__).resolve().parent.parent
+TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+OPERATOR = Path(os.environ.get("OPERATOR_NODE", TARGET / "debug" / "operator_node"))
+_DOMAINS = itertools.count(int(os.environ.get("KILL9_DOMAIN_BASE", 160)))
+RUNS = 8
+
+
+@pytest.fixture
+def domain_id():
+    if [name for _, name in socket.if_nameindex()] != ["lo"]:
+        pytest.fail("DDS tests must run in a private network namespace: tests/isolated.sh "
+                    ".venv/bin/python -m pytest tests/test_save_before_publish.py")
+    return next(_DOMAINS) % 233
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built():
+    subprocess.run(["cargo", "build", "-q", "-p", "operator_node", "--bins"], cwd=REPO,
+                   check=True)
+
+
+def run_once(domain_id, model_file, fresh, rng, demos):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), NO_COLOR="1",
+               RUST_LOG="info,rustdds=error,ros2_client=error")
+    args = [str(OPERATOR), "--model-file", str(model_file), "--lambda", "0.01",
+            "--ros-args", "-p", "segmentation.enabled:=false"]
+    if fresh:
+        args.insert(1, "--fresh")
+    lines = []
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env=env)
+    reader_thread = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader_thread.start()
+    dp = rt.participant(domain_id)
+    models = rt.Collector(rt.reader(dp, "/hsmm/model", rt.HsmmModel, rt.latched()))
+    writer = rt.writer(dp, "/operator/demonstration", rt.JointTrajectory, rt.jazzy_topic_pub())
+    try:
+        deadline = time.monotonic() + 20
+        while not writer.get_matched_subscriptions():
+            assert proc.poll() is None, "operator_node exited:\n" + "".join(lines)
+            assert time.monotonic() < deadline, "no match:\n" + "".join(lines)
+            time.sleep(0.02)
+        kill_after = len(models.samples) + rng.randint(3, 10)
+        sent = [0]
+        stop = threading.Event()
+
+        def publish():
+            while not stop.is_set():
+                demo = demos[sent[0] % len(demos)]
+                writer.write(trajectory_message(demo.q, demo.dt))
+                sent[0] += 1
+                stop.wait(0.1)
+
+        publisher = threading.Thread(target=publish, daemon=True)
+        publisher.start()
+        deadline = time.monotonic() + 30
+        while len(models.samples) < kill_after:
+            assert proc.poll() is None, "operator_node exited:\n" + "".join(lines)
+            assert time.monotonic() < deadline, "too few models:\n" + "".join(lines)
+            time.sleep(0.0005)
+        proc.send_signal(signal.SIGKILL)
+        stop.set()
+        publisher.join(timeout=5)
+        n = sent[0]
+        assert proc.wait(timeout=10) == -signal.SIGKILL
+        time.sleep(0.3)  # anything already on the wire arrives
+        seen = [(m.model_id, m.revision) for m in models.values()]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        models.stop()
+        rt.close(dp)
+        reader_thread.join(timeout=5)
+    return seen, n, "".join(lines)
+
+
+def test_no_reader_ever_sees_a_revision_the_file_lacks(domain_id, tmp_path):
+    rng = random.Random(13)
+    demos = hotstab.generate(seed=5, per_receptacle=1)
+    model_file = tmp_path / "model.json"
+    checked = 0
+    for run in range(RUNS):
+        seen, sent, log = run_once(domain_id + run, model_file, run == 0, rng, demos)
+        if not model_file.exists():
+            assert not seen, f"run {run}: models seen but no file:\n{log}"
+            continue
+        saved = json.loads(model_file.read_text())  # a complete file, never a torn one
+        newest_seen = max((r for _, r in seen), default=None)
+        print(f"run {run}: {sent} trajectories, {len(seen)} model messages, newest seen "
+              f"{newest_seen}, file {saved['revision']}")
+        assert all(i == saved["model_id"] for i, _ in seen), (seen, saved["model_id"])
+        if newest_seen is not None:
+            assert newest_seen <= saved["revision"], \
+                f"run {run}: revision {newest_seen} seen, the file has {saved['revision']}"
+            checked += 1
+    assert checked >= RUNS - 1, "too few runs published anything to check"
