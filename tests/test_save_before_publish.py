@@ -12,6 +12,8 @@ milliseconds after a publication, well within the save of the next one; the next
 run resumes from the file. Per run: the file parses, and the highest revision any
 reader received is at most the file's revision (with the same model id). A node
 that published at the start of the save instead of its end fails this (tried).
+Temporary files an interrupted save left (`.model.json.tmp-<pid>`, planted here
+too) are gone once the next run has started.
 
     tests/isolated.sh .venv/bin/python -m pytest -q tests/test_save_before_publish.py
 """
@@ -54,6 +56,10 @@ def built():
                    check=True)
 
 
+def temp_files(model_file):
+    return set(model_file.parent.glob(f".{model_file.name}.tmp-*"))
+
+
 def run_once(domain_id, model_file, fresh, rng, demos):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), NO_COLOR="1",
                RUST_LOG="info,rustdds=error,ros2_client=error")
@@ -61,6 +67,7 @@ def run_once(domain_id, model_file, fresh, rng, demos):
             "--ros-args", "-p", "segmentation.enabled:=false"]
     if fresh:
         args.insert(1, "--fresh")
+    stale = temp_files(model_file)
     lines = []
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, env=env)
@@ -75,6 +82,7 @@ def run_once(domain_id, model_file, fresh, rng, demos):
             assert proc.poll() is None, "operator_node exited:\n" + "".join(lines)
             assert time.monotonic() < deadline, "no match:\n" + "".join(lines)
             time.sleep(0.02)
+        assert not stale & temp_files(model_file), f"left behind: {stale}"
         kill_after = len(models.samples) + rng.randint(3, 10)
         sent = [0]
         stop = threading.Event()
@@ -115,6 +123,8 @@ def test_no_reader_ever_sees_a_revision_the_file_lacks(domain_id, tmp_path):
     model_file = tmp_path / "model.json"
     checked = 0
     for run in range(RUNS):
+        # An interrupted save of some earlier process, as a kill -9 mid-write leaves.
+        (tmp_path / f".model.json.tmp-{4_000_000 + run}").write_text("{\"format\": ")
         seen, sent, log = run_once(domain_id + run, model_file, run == 0, rng, demos)
         if not model_file.exists():
             assert not seen, f"run {run}: models seen but no file:\n{log}"
