@@ -194,17 +194,6 @@ fn printable(c: &Config) -> Result<Value> {
 
 /// Loads the model file and decides how learning starts (see `persist`).
 fn start_from_file(path: &Path, settings: &Settings) -> Result<Start> {
-    match persist::remove_stale_temp_files(path) {
-        Ok(removed) if !removed.is_empty() => info!(
-            count = removed.len(),
-            dir = %removed[0].parent().unwrap_or(Path::new(".")).display(),
-            "removed temporary files of interrupted saves"
-        ),
-        Ok(_) => {}
-        Err(e) => {
-            warn!(file = %path.display(), "cannot remove temporary files of interrupted saves: {e}")
-        }
-    }
     let loaded = persist::load(path, settings);
     let decision =
         persist::decide(loaded, settings.fresh).map_err(|e| anyhow!("{}", e.one_line()))?;

@@ -200,40 +200,6 @@ pub fn save_atomic(path: &Path, text: &str) -> io::Result<()> {
     sync_dir(path)
 }
 
-/// Removes what interrupted saves (a kill -9 mid-write) left next to `path`: files
-/// named `.<file name>.tmp-<digits>` in its directory ([`save_atomic`]'s temporary
-/// names), nothing else. Call at start, before this process saves (two nodes on one
-/// model file is not supported). Returns the names removed; a missing directory is
-/// not an error.
-pub fn remove_stale_temp_files(path: &Path) -> io::Result<Vec<PathBuf>> {
-    let Some(name) = path.file_name() else {
-        return Ok(Vec::new());
-    };
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    let entries = match fs::read_dir(parent(path)) {
-        Ok(e) => e,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e),
-    };
-    let mut removed = Vec::new();
-    for entry in entries {
-        let entry = entry?;
-        let file_name = entry.file_name();
-        let Some(rest) = file_name.to_str().and_then(|n| n.strip_prefix(&prefix)) else {
-            continue;
-        };
-        if rest.is_empty() || !rest.bytes().all(|b| b.is_ascii_digit()) {
-            continue;
-        }
-        if entry.file_type()?.is_file() {
-            fs::remove_file(entry.path())?;
-            removed.push(entry.path());
-        }
-    }
-    removed.sort();
-    Ok(removed)
-}
-
 /// The model as the file holds it: hsmm's JSON format, compact (the pretty form
 /// of `Model::to_json` is several times larger and slower to write; both load).
 pub fn model_file_text(model: &Model) -> String {
@@ -657,48 +623,6 @@ mod tests {
         let text = fs::read_to_string(&path).unwrap();
         assert!(!text.contains('\n'), "compact JSON");
         assert_eq!(load(&path, &s).unwrap().unwrap(), last);
-    }
-
-    #[test]
-    fn stale_temp_files_of_this_model_file_only_are_removed() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("model.json");
-        for name in [
-            "model.json",
-            ".model.json.tmp-123",
-            ".model.json.tmp-9",
-            ".model.json.tmp-12a",
-            ".model.json.tmp-",
-            ".other.json.tmp-5",
-            "model.json.bad-1",
-        ] {
-            fs::write(dir.path().join(name), "x").unwrap();
-        }
-        let removed = remove_stale_temp_files(&path).unwrap();
-        assert_eq!(
-            removed,
-            vec![
-                dir.path().join(".model.json.tmp-123"),
-                dir.path().join(".model.json.tmp-9")
-            ]
-        );
-        let mut left: Vec<String> = fs::read_dir(dir.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        left.sort();
-        assert_eq!(
-            left,
-            [
-                ".model.json.tmp-",
-                ".model.json.tmp-12a",
-                ".other.json.tmp-5",
-                "model.json",
-                "model.json.bad-1"
-            ]
-        );
-        let missing = dir.path().join("nowhere/model.json");
-        assert!(remove_stale_temp_files(&missing).unwrap().is_empty());
     }
 
     #[test]
