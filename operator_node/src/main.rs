@@ -12,6 +12,8 @@
 //! ```
 //! Every failure to start is one line on stderr, `operator_node: error: …`, exit 1.
 
+mod ros_services;
+
 use rosnode::topics::{non_blocking, publisher, subscription};
 use std::path::{Path, PathBuf};
 use std::pin::pin;
@@ -26,7 +28,7 @@ use operator_node::persist::{self, Decision};
 use operator_node::{trajectory, Config, OperatorSession, Output, Settings, Start};
 use rand::SeedableRng;
 use ros2_client::{Node, NodeName, NodeOptions, Publisher, WriteError};
-use rosnode::{Parameters, RosArgs};
+use rosnode::{ParamSource, Parameters, RosArgs};
 use serde_yaml_ng::Value;
 use tracing::{debug, error, info, warn};
 
@@ -79,7 +81,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
     let cli = Cli::parse_from(own);
-    rosnode::init_tracing(ros.log_level.as_deref());
+    rosnode::init_tracing(ros.log_level.as_deref()).map_err(|e| anyhow!(e))?;
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
     let (config, settings) = parameters(&cli, &ros, &node_name)?;
     if cli.print_parameters {
@@ -97,31 +99,57 @@ fn run() -> Result<()> {
     let context = msgs::context_for_domain(domain_id)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
+    // Parameter services of our own (rosnode::services): ros2-client's speak a
+    // service mapping rmw_cyclonedds_cpp does not.
     let mut node = context.new_node(
         NodeName::new(&namespace, &node_name)?,
-        NodeOptions::new().enable_rosout(false),
+        NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false),
+    )?;
+    let rosout = rosnode::logging::Rosout::new(
+        &mut node,
+        &rosnode::logging::logger_name(&namespace, &node_name),
+    )?;
+    let (param_service, param_changes) = rosnode::services::ParamService::new(
+        &mut node,
+        ros_services::table(&config)?,
+        Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
     )?;
     let result = runtime.block_on(async {
-        let spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
-        let r = serve(&mut node, settings, start, &path, domain_id).await;
-        if let Ok(handle) = spinner {
-            handle.abort();
+        let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
+        let rosout = async {
+            match rosout {
+                Some(r) => r.run().await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            r = serve(&mut node, settings, start, &path, domain_id, param_changes) => r,
+            _ = param_service.run() => Ok(()),
+            _ = rosout => Ok(()),
         }
-        r
     });
-    // The spinner goes with the runtime, before the node and the context, so that
-    // peers see the node leave.
-    drop(runtime);
+    // The node first, while the spinner task still exists to hear that it must
+    // stop (else ros2-client logs "Cannot notify spin task to stop"), then the
+    // runtime with the spinner, then the context, so that peers see the node leave.
     drop(node);
+    drop(runtime);
     drop(context);
     result
 }
 
 /// Files, `-p` overrides, clap flags (strongest), remapping: one `Settings`.
 fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(Config, Settings)> {
-    let mut files = cli.params_file.clone();
-    files.extend(ros.params_files.iter().cloned());
-    let mut p = Parameters::load(node_name, &files, &ros.params)?;
+    let mut sources: Vec<ParamSource> = cli
+        .params_file
+        .iter()
+        .cloned()
+        .map(ParamSource::File)
+        .collect();
+    sources.extend(ros.params.iter().cloned());
+    let mut p = Parameters::load(node_name, &sources)?;
+    rosnode::take_use_sim_time(&mut p)?;
     let f = |x: f64| Value::Number(x.into());
     if cli.fresh {
         p.set("fresh", Value::Bool(true));
@@ -228,6 +256,7 @@ async fn serve(
     start: Start,
     path: &Path,
     domain_id: u16,
+    mut param_changes: tokio::sync::mpsc::UnboundedReceiver<rosnode::services::Applied>,
 ) -> Result<()> {
     let topics = settings.topics.clone();
     let joints = settings.joints.clone();
@@ -242,6 +271,7 @@ async fn serve(
     // Reliable + volatile matches both Humble's (transient-local) and Jazzy's
     // (volatile) `ros2 topic pub`.
     let demos = subscription::<JointTrajectory>(node, &topics.demonstration, qos::ros_default())?;
+    let triggers = rosnode::services::Triggers::new(node, ros_services::TRIGGERS)?;
 
     let origin = Instant::now();
     let started_wall = Time::now().to_nanos();
@@ -258,6 +288,7 @@ async fn serve(
     let mut recording = pin!(recording.async_stream());
     let mut demos = pin!(demos.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
+    let mut calls = pin!(triggers.calls());
     let mut link = Link {
         model_pub,
         heartbeat_pub,
@@ -313,6 +344,15 @@ async fn serve(
                     }
                 }
                 Err(e) => warn!("trajectory not decoded: {e}"),
+            },
+            Some(call) = calls.next() => {
+                let name = triggers.name(&call).to_string();
+                let (ok, message) = ros_services::handle(&name, &mut session, path, now());
+                triggers.answer(call, ok, message);
+            },
+            Some(applied) = param_changes.recv() => match ros_services::validate(&applied.parameters) {
+                Ok(new) => session.apply_dynamic(&new),
+                Err(e) => error!("a parameter change passed validation once but not now: {e}"),
             },
             _ = timer => link.retry_model(),
             _ = &mut shutdown => break,

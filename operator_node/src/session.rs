@@ -334,6 +334,19 @@ impl OperatorSession {
         &self.settings
     }
 
+    /// The parameters that may change while the node runs (`ros2 param set`);
+    /// every other one needs a restart.
+    pub const DYNAMIC_PARAMETERS: &'static [&'static str] =
+        &["model_publish_rate", "teleop_rate", "warn_interval"];
+
+    /// Takes the [`DYNAMIC_PARAMETERS`](Self::DYNAMIC_PARAMETERS) of `new` (already
+    /// validated); the rest of `new` is ignored.
+    pub fn apply_dynamic(&mut self, new: &Settings) {
+        self.settings.model_publish_interval_ns = new.model_publish_interval_ns;
+        self.settings.teleop_period_ns = new.teleop_period_ns;
+        self.settings.warn_interval_ns = new.warn_interval_ns;
+    }
+
     /// Counters.
     pub fn stats(&self) -> Stats {
         let mut s = self.stats.clone();

@@ -10,13 +10,14 @@ use std::path::PathBuf;
 
 use thiserror::Error;
 
+use crate::params::ParamSource;
+
 /// What the ROS 2 sections of a command line said.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RosArgs {
-    /// `--params-file FILE`, in order.
-    pub params_files: Vec<PathBuf>,
-    /// `-p name:=value`, in order; values are YAML.
-    pub params: Vec<(String, String)>,
+    /// `--params-file FILE` and `-p name:=value` (values are YAML), in command-line
+    /// order: as in `rcl`, a later one overrides an earlier one.
+    pub params: Vec<ParamSource>,
     /// `-r from:=to`, in order (without `__node` and `__ns`).
     pub remaps: Vec<(String, String)>,
     /// `-r __node:=name`.
@@ -75,7 +76,8 @@ pub fn split_args(
                 "--ros-args" => {}
                 "-p" | "--param" => {
                     let v = value(&arg)?;
-                    ros.params.push(assignment(&arg, &v)?);
+                    let (name, text) = assignment(&arg, &v)?;
+                    ros.params.push(ParamSource::Param(name, text));
                 }
                 "-r" | "--remap" => {
                     let v = value(&arg)?;
@@ -86,7 +88,9 @@ pub fn split_args(
                         _ => ros.remaps.push((from, to)),
                     }
                 }
-                "--params-file" => ros.params_files.push(PathBuf::from(value(&arg)?)),
+                "--params-file" => ros
+                    .params
+                    .push(ParamSource::File(PathBuf::from(value(&arg)?))),
                 "--log-level" => {
                     let v = value(&arg)?;
                     // `--log-level LEVEL` or `--log-level logger:=LEVEL`; keep the level.
@@ -147,15 +151,15 @@ mod tests {
         assert_eq!(
             ros.params,
             [
-                ("lambda".to_string(), "0.1".to_string()),
-                ("joint_names".to_string(), "[a,b]".to_string())
+                ParamSource::Param("lambda".into(), "0.1".into()),
+                ParamSource::Param("joint_names".into(), "[a,b]".into()),
+                ParamSource::File(PathBuf::from("c.yaml")),
             ]
         );
         assert_eq!(ros.remap("/hsmm/model"), "/m");
         assert_eq!(ros.remap("hsmm/model"), "/m");
         assert_eq!(ros.remap("/other"), "/other");
         assert_eq!(ros.node_name.as_deref(), Some("op"));
-        assert_eq!(ros.params_files, [PathBuf::from("c.yaml")]);
         assert_eq!(ros.log_level.as_deref(), Some("debug"));
     }
 

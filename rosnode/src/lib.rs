@@ -6,19 +6,30 @@
 //! - [`params`]: ROS 2 parameter files (`node: ros__parameters: {...}`) merged with
 //!   `-p` overrides and command-line flags, deserialised into a typed settings struct
 //!   with errors that name the key.
+//! - [`param_table`]: the parameters of a running node as `ros2 param` sees
+//!   them (pure): list/get/describe, and sets validated by the node, dynamic or
+//!   read-only, never half-applied.
+//! - [`services`]: the `rcl_interfaces` parameter services and
+//!   `std_srvs/srv/Trigger` servers, with the service mapping of
+//!   `rmw_cyclonedds_cpp`.
 //! - [`topics`]: publishers and subscriptions of typed messages, errors naming the
 //!   topic, non-blocking reliable writers.
+//! - [`logging`]: `tracing` to standard error and to `/rosout`, `--log-level`,
+//!   the DDS stack kept quiet.
 //! - [`shutdown_signal`], [`init_tracing`]: the rest of a node's start-up;
 //!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
 //!   in one place.
 
 pub mod args;
+pub mod logging;
+pub mod param_table;
 pub mod params;
+pub mod services;
 pub mod topics;
 
 pub use args::{split_args, ArgsError, RosArgs};
 pub use msgs::context::{domain_id_from_env, parse_domain_id, DomainIdError};
-pub use params::{ParamError, Parameters};
+pub use params::{ParamError, ParamSource, Parameters};
 
 /// Ends a node's `main`: on an error, one line `<node>: error: <what>` (the whole
 /// cause chain, `{:#}`) on standard error and exit status 1.
@@ -27,6 +38,30 @@ pub fn exit_on_error<E: std::fmt::Display>(node: &str, result: Result<(), E>) {
         let text = format!("{e:#}").replace('\n', " ");
         eprintln!("{node}: error: {text}");
         std::process::exit(1);
+    }
+}
+
+/// Takes `use_sim_time` out of `p` (every ROS 2 node accepts it, e.g. from a
+/// launch file that sets it for all; the settings do not know it). The nodes run
+/// on the system clock: `true` is accepted with a warning saying so, a value that
+/// is not a bool is an error naming it.
+pub fn take_use_sim_time(p: &mut Parameters) -> Result<(), ParamError> {
+    match p.remove(param_table::USE_SIM_TIME) {
+        None | Some(serde_yaml_ng::Value::Bool(false)) => Ok(()),
+        Some(serde_yaml_ng::Value::Bool(true)) => {
+            tracing::warn!(
+                "use_sim_time is true, but this node runs on the system clock and does not \
+                 follow /clock"
+            );
+            Ok(())
+        }
+        Some(other) => Err(ParamError::invalid(
+            param_table::USE_SIM_TIME,
+            format!(
+                "{} is not a bool",
+                serde_yaml_ng::to_string(&other).unwrap_or_default().trim()
+            ),
+        )),
     }
 }
 
@@ -53,23 +88,4 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// Logs to standard error through `tracing`: `RUST_LOG` if set, otherwise `level`
-/// (a ROS level name: debug, info, warn, error, fatal), otherwise info — with the
-/// DDS stack (RustDDS, ros2-client), which logs every discovery event at info,
-/// kept to warnings. Colours only on a terminal, so log files stay plain text.
-pub fn init_tracing(level: Option<&str>) {
-    use tracing_subscriber::EnvFilter;
-    let level = match level.map(str::to_ascii_lowercase).as_deref() {
-        Some("debug") => "debug",
-        Some("warn") => "warn",
-        Some("error") | Some("fatal") => "error",
-        _ => "info",
-    };
-    let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new(format!("{level},rustdds=warn,ros2_client=warn")));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
-}
+pub use logging::init_tracing;

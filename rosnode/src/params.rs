@@ -9,8 +9,9 @@
 //!     topics:               # nested maps flatten to dotted names: topics.model
 //!       model: /hsmm/model
 //! ```
-//! Later sources override earlier ones: files in order, then `-p name:=value`
-//! (the value is YAML, as `ros2 run` reads it), then [`Parameters::set`].
+//! Later sources override earlier ones, in command-line order as in `rcl`
+//! (`--params-file a.yaml -p lambda:=0.1 --params-file b.yaml`: b's lambda wins;
+//! the value of `-p` is YAML, as `ros2 run` reads it), then [`Parameters::set`].
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -40,6 +41,15 @@ impl ParamError {
     }
 }
 
+/// One source of parameters on the command line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamSource {
+    /// `--params-file FILE`.
+    File(PathBuf),
+    /// `-p name:=value` (the value as typed: YAML).
+    Param(String, String),
+}
+
 /// Merged parameters of one node: dotted name → YAML value.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Parameters {
@@ -47,21 +57,27 @@ pub struct Parameters {
 }
 
 impl Parameters {
-    /// Reads the `node_name` (also `/node_name` and `/**`) sections of each file in
-    /// order, then applies the `-p` overrides.
-    pub fn load(
-        node_name: &str,
-        files: &[PathBuf],
-        overrides: &[(String, String)],
-    ) -> Result<Parameters, ParamError> {
+    /// Applies `sources` in order: the `node_name` (also `/node_name` and `/**`)
+    /// sections of each file, each `-p` value.
+    pub fn load(node_name: &str, sources: &[ParamSource]) -> Result<Parameters, ParamError> {
         let mut p = Parameters::default();
-        for file in files {
-            p.merge_file(node_name, file)?;
-        }
-        for (name, text) in overrides {
-            p.set(name, parse_value(text));
+        for source in sources {
+            match source {
+                ParamSource::File(file) => p.merge_file(node_name, file)?,
+                ParamSource::Param(name, text) => p.set(name, parse_value(text)),
+            }
         }
         Ok(p)
+    }
+
+    /// Every parameter, by dotted name.
+    pub fn values(&self) -> &BTreeMap<String, Value> {
+        &self.values
+    }
+
+    /// Takes `name` out (e.g. `use_sim_time`, which the settings do not know).
+    pub fn remove(&mut self, name: &str) -> Option<Value> {
+        self.values.remove(name)
     }
 
     /// Sets one parameter (command-line flags use this: they override everything).
@@ -192,8 +208,15 @@ mod tests {
     fn files_then_overrides_then_flags() {
         let a = file("operator_node:\n  ros__parameters:\n    lambda: 0.2\n    topics:\n      model: /m\nremote_node:\n  ros__parameters:\n    lambda: 9.0\n");
         let b = file("/**:\n  ros__parameters:\n    joint_names: [a, b]\n");
-        let mut p =
-            Parameters::load("operator_node", &[a, b], &[("lambda".into(), "0.3".into())]).unwrap();
+        let mut p = Parameters::load(
+            "operator_node",
+            &[
+                ParamSource::File(a.clone()),
+                ParamSource::File(b),
+                ParamSource::Param("lambda".into(), "0.3".into()),
+            ],
+        )
+        .unwrap();
         let s: Settings = p.parse().unwrap();
         assert_eq!(s.lambda, 0.3);
         assert_eq!(s.joint_names, ["a", "b"]);
@@ -204,25 +227,35 @@ mod tests {
             Parameters::default().parse::<Settings>().unwrap(),
             Settings::default()
         );
+        // Command-line order, the later winning (as rcl): a file after -p wins.
+        let later = Parameters::load(
+            "operator_node",
+            &[
+                ParamSource::Param("lambda".into(), "0.3".into()),
+                ParamSource::File(a),
+            ],
+        )
+        .unwrap();
+        assert_eq!(later.parse::<Settings>().unwrap().lambda, 0.2);
     }
 
     #[test]
     fn errors_name_the_key_or_the_file() {
-        let p = Parameters::load("n", &[], &[("lambda".into(), "fast".into())]).unwrap();
+        let p = Parameters::load("n", &[ParamSource::Param("lambda".into(), "fast".into())]).unwrap();
         let e = p.parse::<Settings>().unwrap_err().to_string();
         assert!(e.starts_with("parameter lambda:"), "{e}");
-        let p = Parameters::load("n", &[], &[("lamda".into(), "1".into())]).unwrap();
+        let p = Parameters::load("n", &[ParamSource::Param("lamda".into(), "1".into())]).unwrap();
         let e = p.parse::<Settings>().unwrap_err().to_string();
         assert!(e.contains("lamda"), "{e}");
         let bad = file("n: [1, 2");
-        let e = Parameters::load("n", std::slice::from_ref(&bad), &[]).unwrap_err();
+        let e = Parameters::load("n", &[ParamSource::File(bad.clone())]).unwrap_err();
         assert!(
             matches!(e, ParamError::File { ref path, .. } if *path == bad),
             "{e}"
         );
-        let e = Parameters::load("n", &[PathBuf::from("/nonexistent.yaml")], &[]).unwrap_err();
+        let e = Parameters::load("n", &[ParamSource::File("/nonexistent.yaml".into())]).unwrap_err();
         assert!(e.to_string().contains("/nonexistent.yaml"));
-        let e = Parameters::load("n", &[file("n:\n  params: {}\n")], &[]).unwrap_err();
+        let e = Parameters::load("n", &[ParamSource::File(file("n:\n  params: {}\n"))]).unwrap_err();
         assert!(e.to_string().contains("ros__parameters"));
     }
 }

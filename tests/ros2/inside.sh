@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Inside the private namespace (tests/ros2/tier.sh starts this): sources ROS 2,
+# builds the interface packages with colcon into target/ros2_ws and runs the checks.
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+cd "$repo"
+# Debian's python3 first: rclpy is built for it (not for a venv on PATH).
+export PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
+if [ -n "${HSMM_ROS2_SETUP:-}" ]; then
+    set +u; source "$HSMM_ROS2_SETUP"; set -u
+fi
+export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_cyclonedds_cpp}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+unset ROS_LOCALHOST_ONLY ROS_AUTOMATIC_DISCOVERY_RANGE
+trap 'ros2 daemon stop >/dev/null 2>&1 || true' EXIT
+
+# The interface packages: ours and the tests' baxter_core_msgs, built outside the
+# source tree (target/ is ignored by git). Counted as a check by checks.py.
+ws="$repo/target/ros2_ws"
+mkdir -p "$ws"
+start=$(date +%s%N)
+rc=0
+colcon --log-base "$ws/log" build --build-base "$ws/build" --install-base "$ws/install" \
+    --base-paths msgs/hsmm_msgs tests/ros2/baxter_core_msgs \
+    --event-handlers console_direct- >"$ws/colcon.log" 2>&1 || rc=$?
+end=$(date +%s%N)
+if [ "$rc" = 0 ]; then
+    set +u; source "$ws/install/setup.bash"; set -u
+fi
+exec python3 tests/ros2/checks.py --colcon-rc "$rc" --colcon-ms "$(( (end - start) / 1000000 ))" \
+    --colcon-log "$ws/colcon.log" "$@"

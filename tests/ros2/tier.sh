@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The real-ROS 2 tier: the nodes against the tools a ROS 2 user runs (colcon,
+# ros2 interface/topic/node/param/service/launch, rclpy), inside a private network
+# namespace (tests/isolated.sh). Prints one summary line "ros2 tier: N checks, M passed".
+#
+#   tests/ros2/tier.sh          # builds the debug binaries first
+#
+# ROS 2: the one sourced (ROS_DISTRO set) if any, else the minimal Jazzy of
+# ../shared/ros2 beside the repository, installed once into /opt/ros/jazzy.
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+cd "$repo"
+
+if [ -z "${ROS_DISTRO:-}" ]; then
+    prefix=/opt/ros/jazzy
+    if [ ! -f "$prefix/setup.bash" ]; then
+        bundle="$repo/../shared/ros2/install.sh"
+        if [ ! -x "$bundle" ]; then
+            echo "ros2 tier: no ROS 2 sourced and no $bundle to install one" >&2
+            exit 1
+        fi
+        echo "ros2 tier: installing ROS 2 from $bundle" >&2
+        "$bundle" "$prefix" >/dev/null
+    fi
+    export HSMM_ROS2_SETUP="$prefix/setup.bash"
+fi
+
+cargo build --quiet -p operator_node -p remote_node -p hsmm --bins
+exec tests/isolated.sh tests/ros2/inside.sh
