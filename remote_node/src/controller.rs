@@ -105,6 +105,8 @@ pub struct RemoteController {
     belief: Option<GoalBelief>,
     next_tick: Nanos,
     next_status: Nanos,
+    /// Held by the user (`~/hold`) until `~/release`.
+    held: bool,
 }
 
 impl RemoteController {
@@ -132,8 +134,43 @@ impl RemoteController {
             belief: None,
             next_tick: now,
             next_status: now,
+            held: false,
             settings,
         })
+    }
+
+    /// The parameters that may change while the node runs (`ros2 param set`);
+    /// every other one needs a restart.
+    pub const DYNAMIC_PARAMETERS: &'static [&'static str] =
+        &["heartbeat_timeout", "resume_delay", "resume_policy"];
+
+    /// Takes the [`DYNAMIC_PARAMETERS`](Self::DYNAMIC_PARAMETERS) of `new` (already
+    /// validated); the rest of `new` is ignored.
+    pub fn apply_dynamic(&mut self, new: &Settings) {
+        self.settings.heartbeat_timeout = new.heartbeat_timeout;
+        self.settings.resume_delay = new.resume_delay;
+        self.settings.resume_policy = new.resume_policy;
+    }
+
+    /// `~/hold`: hold position whatever the link does, from the next tick, until
+    /// [`release`](Self::release). An autonomous motion is abandoned.
+    pub fn hold(&mut self, now: Nanos) {
+        self.held = true;
+        self.set_mode(now, Mode::Hold);
+    }
+
+    /// `~/release`: the mode machine runs again from hold (teleop once the link
+    /// is restored, `resume_delay` of steady heartbeats counted from now).
+    pub fn release(&mut self, now: Nanos) {
+        if self.held {
+            self.held = false;
+            self.streak_start = self.streak_start.max(now);
+        }
+    }
+
+    /// Whether held by [`hold`](Self::hold).
+    pub fn held(&self) -> bool {
+        self.held
     }
 
     /// The settings in use.
@@ -486,6 +523,9 @@ impl RemoteController {
     }
 
     fn update_mode(&mut self, now: Nanos) {
+        if self.held {
+            return;
+        }
         let to = match self.mode {
             Mode::Waiting if self.link_alive(now) => Mode::Teleop,
             Mode::Teleop if !self.link_alive(now) => {

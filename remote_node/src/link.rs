@@ -32,6 +32,7 @@ pub async fn serve(
     params: &RemoteParams,
     settings: Settings,
     domain_id: u16,
+    mut param_changes: tokio::sync::mpsc::UnboundedReceiver<rosnode::services::Applied>,
 ) -> Result<()> {
     let command_pub: Publisher<JointCommand> = publisher(
         node,
@@ -45,6 +46,7 @@ pub async fn serve(
     let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::ros_default())?;
     let models = subscription::<HsmmModel>(node, &params.model_topic, qos::latched())?;
     let goals = subscription::<Int32>(node, &params.goal_topic, qos::ros_default())?;
+    let triggers = rosnode::services::Triggers::new(node, crate::ros_services::TRIGGERS)?;
 
     let origin = Instant::now();
     let now = || origin.elapsed().as_nanos() as Nanos;
@@ -66,6 +68,7 @@ pub async fn serve(
     let mut model_stream = pin!(models.async_stream());
     let mut goal_stream = pin!(goals.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
+    let mut calls = pin!(triggers.calls());
     // A model being prepared off the loop, and the batch that came in meanwhile.
     let mut preparing: Option<Preparation> = None;
     let mut queued: Option<Vec<HsmmModel>> = None;
@@ -155,6 +158,17 @@ pub async fn serve(
                     Err(e) => warn!("ignored goal {}: {e}", msg.data),
                 },
                 Err(e) => warn!("goal not decoded: {e}"),
+            },
+            Some(call) = calls.next() => {
+                let name = triggers.name(&call).to_string();
+                let (ok, message) = crate::ros_services::handle(&name, &mut controller, now());
+                triggers.answer(call, ok, message);
+            },
+            Some(applied) = param_changes.recv() => {
+                match crate::ros_services::validate(&applied.parameters) {
+                    Ok(new) => controller.apply_dynamic(&new),
+                    Err(e) => warn!("a parameter change passed validation once but not now: {e}"),
+                }
             },
             _ = tokio::time::sleep_until(deadline.into()) => {}
             _ = &mut shutdown => break,

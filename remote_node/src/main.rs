@@ -13,6 +13,7 @@
 //! Every failure to start is one line on stderr, `remote_node: error: …`, exit 1.
 
 mod link;
+mod ros_services;
 
 use std::path::PathBuf;
 
@@ -20,7 +21,7 @@ use anyhow::{anyhow, Result};
 use clap::Parser;
 use remote_node::{CommandMode, Generation, RemoteParams, ResumePolicy, Settings};
 use ros2_client::{NodeName, NodeOptions};
-use rosnode::{Parameters, RosArgs};
+use rosnode::{ParamSource, Parameters, RosArgs};
 use serde_yaml_ng::Value;
 
 /// Command-line flags; each overrides the parameter of the same name.
@@ -73,7 +74,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
     let cli = Cli::parse_from(own);
-    rosnode::init_tracing(ros.log_level.as_deref());
+    rosnode::init_tracing(ros.log_level.as_deref()).map_err(|e| anyhow!(e))?;
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
     let (params, settings) = parameters(&cli, &ros, &node_name)?;
     if cli.print_parameters {
@@ -87,31 +88,57 @@ fn run() -> Result<()> {
     let context = msgs::context_for_domain(domain_id)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
+    // Parameter services of our own (rosnode::services): ros2-client's speak a
+    // service mapping rmw_cyclonedds_cpp does not.
     let mut node = context.new_node(
         NodeName::new(&namespace, &node_name)?,
-        NodeOptions::new().enable_rosout(false),
+        NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false),
+    )?;
+    let rosout = rosnode::logging::Rosout::new(
+        &mut node,
+        &rosnode::logging::logger_name(&namespace, &node_name),
+    )?;
+    let (param_service, param_changes) = rosnode::services::ParamService::new(
+        &mut node,
+        ros_services::table(&params)?,
+        Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
     )?;
     let result = runtime.block_on(async {
-        let spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
-        let r = link::serve(&mut node, &params, settings, domain_id).await;
-        if let Ok(handle) = spinner {
-            handle.abort();
+        let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
+        let rosout = async {
+            match rosout {
+                Some(r) => r.run().await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            r = link::serve(&mut node, &params, settings, domain_id, param_changes) => r,
+            _ = param_service.run() => Ok(()),
+            _ = rosout => Ok(()),
         }
-        r
     });
-    // The spinner goes with the runtime, before the node and the context, so that
-    // peers see the node leave.
-    drop(runtime);
+    // The node first, while the spinner task still exists to hear that it must
+    // stop (else ros2-client logs "Cannot notify spin task to stop"), then the
+    // runtime with the spinner, then the context, so that peers see the node leave.
     drop(node);
+    drop(runtime);
     drop(context);
     result
 }
 
 /// Files, `-p` overrides, clap flags (strongest), remapping: one `Settings`.
 fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(RemoteParams, Settings)> {
-    let mut files = cli.params_file.clone();
-    files.extend(ros.params_files.iter().cloned());
-    let mut p = Parameters::load(node_name, &files, &ros.params)?;
+    let mut sources: Vec<ParamSource> = cli
+        .params_file
+        .iter()
+        .cloned()
+        .map(ParamSource::File)
+        .collect();
+    sources.extend(ros.params.iter().cloned());
+    let mut p = Parameters::load(node_name, &sources)?;
+    rosnode::take_use_sim_time(&mut p)?;
     let number = |x: f64| Value::Number(x.into());
     for (name, value) in [
         ("heartbeat_timeout", cli.heartbeat_timeout),
