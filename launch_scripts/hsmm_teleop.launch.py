@@ -16,19 +16,31 @@ binaries are, default `target/release`), `with_operator`, `with_remote` (start t
 node, default true; run them on two machines with one each), `log_level`.
 
 Without a robot, `with_sim:=true` also starts the test world's Cyclone DDS Baxter
-simulator (`tests/world/sim.py`, needs `tests/setup_world.sh`). Mind that DDS then
-discovers over the machine's network like any ROS 2 program: pick a ROS_DOMAIN_ID
-of your own.
+simulator (`tests/world/sim.py`); it needs the test world's Python venv, made by
+`tests/setup_world.sh` (the launch stops with a line saying so when it is missing).
+Mind that DDS then discovers over the machine's network like any ROS 2 program:
+pick a ROS_DOMAIN_ID of your own.
 """
 
 import os
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PathJoinSubstitution
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+VENV_PYTHON = os.path.join(REPO, ".venv", "bin", "python")
+
+
+def _check_sim(context):
+    """with_sim:=true without the venv: say what to run instead of a bare ENOENT."""
+    wanted = LaunchConfiguration("with_sim").perform(context).lower() in ("true", "1", "yes")
+    if wanted and not os.access(VENV_PYTHON, os.X_OK):
+        raise RuntimeError(f"with_sim:=true needs the test world's Python venv "
+                           f"({VENV_PYTHON}): run {os.path.join(REPO, 'tests', 'setup_world.sh')} "
+                           f"first")
+    return []
 
 
 def generate_launch_description():
@@ -67,10 +79,11 @@ def generate_launch_description():
     )
     sim = ExecuteProcess(
         name="baxter_sim",
-        cmd=[os.path.join(REPO, ".venv", "bin", "python"), "-m", "world.sim", "--rate", "100",
+        cmd=[VENV_PYTHON, "-m", "world.sim", "--rate", "100",
              "--domain", EnvironmentVariable("ROS_DOMAIN_ID", default_value="0")],
         additional_env={"PYTHONPATH": os.path.join(REPO, "tests")},
         output="screen",
         condition=IfCondition(arg("with_sim")),
     )
-    return LaunchDescription(declared + [sim, operator, remote])
+    return LaunchDescription(declared + [OpaqueFunction(function=_check_sim), sim, operator,
+                                         remote])

@@ -116,6 +116,7 @@ fn run() -> Result<()> {
         ros_services::table(&config)?,
         Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
     )?;
+    let triggers = rosnode::services::Triggers::new(&mut node, ros_services::TRIGGERS)?;
     let result = runtime.block_on(async {
         let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
         let rosout = async {
@@ -125,17 +126,16 @@ fn run() -> Result<()> {
             }
         };
         tokio::select! {
-            r = serve(&mut node, settings, start, &path, domain_id, param_changes) => r,
+            r = serve(&mut node, settings, start, &path, domain_id, param_changes, &triggers) => r,
             _ = param_service.run() => Ok(()),
+            _ = triggers.resend() => Ok(()),
             _ = rosout => Ok(()),
         }
     });
-    // The node first, while the spinner task still exists to hear that it must
-    // stop (else ros2-client logs "Cannot notify spin task to stop"), then the
-    // runtime with the spinner, then the context, so that peers see the node leave.
-    drop(node);
-    drop(runtime);
-    drop(context);
+    // Servers before the node and the participant (else RustDDS logs "Cannot
+    // remove Reader GUID" for each of their endpoints).
+    drop(triggers);
+    rosnode::shut_down(node, runtime, context);
     result
 }
 
@@ -257,6 +257,7 @@ async fn serve(
     path: &Path,
     domain_id: u16,
     mut param_changes: tokio::sync::mpsc::UnboundedReceiver<rosnode::services::Applied>,
+    triggers: &rosnode::services::Triggers,
 ) -> Result<()> {
     let topics = settings.topics.clone();
     let joints = settings.joints.clone();
@@ -271,7 +272,6 @@ async fn serve(
     // Reliable + volatile matches both Humble's (transient-local) and Jazzy's
     // (volatile) `ros2 topic pub`.
     let demos = subscription::<JointTrajectory>(node, &topics.demonstration, qos::ros_default())?;
-    let triggers = rosnode::services::Triggers::new(node, ros_services::TRIGGERS)?;
 
     let origin = Instant::now();
     let started_wall = Time::now().to_nanos();

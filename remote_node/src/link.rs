@@ -33,6 +33,7 @@ pub async fn serve(
     settings: Settings,
     domain_id: u16,
     mut param_changes: tokio::sync::mpsc::UnboundedReceiver<rosnode::services::Applied>,
+    triggers: &rosnode::services::Triggers,
 ) -> Result<()> {
     let command_pub: Publisher<JointCommand> = publisher(
         node,
@@ -46,7 +47,6 @@ pub async fn serve(
     let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::ros_default())?;
     let models = subscription::<HsmmModel>(node, &params.model_topic, qos::latched())?;
     let goals = subscription::<Int32>(node, &params.goal_topic, qos::ros_default())?;
-    let triggers = rosnode::services::Triggers::new(node, crate::ros_services::TRIGGERS)?;
 
     let origin = Instant::now();
     let now = || origin.elapsed().as_nanos() as Nanos;

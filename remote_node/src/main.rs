@@ -105,6 +105,7 @@ fn run() -> Result<()> {
         ros_services::table(&params)?,
         Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
     )?;
+    let triggers = rosnode::services::Triggers::new(&mut node, ros_services::TRIGGERS)?;
     let result = runtime.block_on(async {
         let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
         let rosout = async {
@@ -114,17 +115,16 @@ fn run() -> Result<()> {
             }
         };
         tokio::select! {
-            r = link::serve(&mut node, &params, settings, domain_id, param_changes) => r,
+            r = link::serve(&mut node, &params, settings, domain_id, param_changes, &triggers) => r,
             _ = param_service.run() => Ok(()),
+            _ = triggers.resend() => Ok(()),
             _ = rosout => Ok(()),
         }
     });
-    // The node first, while the spinner task still exists to hear that it must
-    // stop (else ros2-client logs "Cannot notify spin task to stop"), then the
-    // runtime with the spinner, then the context, so that peers see the node leave.
-    drop(node);
-    drop(runtime);
-    drop(context);
+    // Servers before the node and the participant (else RustDDS logs "Cannot
+    // remove Reader GUID" for each of their endpoints).
+    drop(triggers);
+    rosnode::shut_down(node, runtime, context);
     result
 }
 

@@ -65,6 +65,23 @@ pub fn take_use_sim_time(p: &mut Parameters) -> Result<(), ParamError> {
     }
 }
 
+/// Ends a node in the order that leaves clean logs and tells peers at once: the
+/// node first, while its spinner task still exists to hear that it must stop
+/// (else ros2-client logs "Cannot notify spin task to stop"); a moment for the
+/// discovery update without the node to go out (`ros2 node list` drops it then,
+/// not when the participant's lease runs out); then the runtime with the
+/// spinner; the context (the DDS participant) last.
+pub fn shut_down(
+    node: ros2_client::Node,
+    runtime: tokio::runtime::Runtime,
+    context: ros2_client::Context,
+) {
+    drop(node);
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    drop(runtime);
+    drop(context);
+}
+
 /// Resolves when the process gets Ctrl-C (SIGINT) or SIGTERM.
 pub async fn shutdown_signal() {
     #[cfg(unix)]

@@ -9,8 +9,22 @@
 //! `NodeOptions::start_parameter_services(false)` and serve these instead, with
 //! [`ServiceMapping::Cyclone`]. QoS: `rmw_qos_profile_services_default` (reliable,
 //! volatile, keep last 10).
+//!
+//! **Replies are sent three times** (at once, after 0.3 s and after 1.5 s).
+//! Discovery is not symmetric: a new client (every `ros2 param` / `ros2 service
+//! call` is one) may have matched our endpoints and sent its request before our
+//! reply writer has matched its reply reader; a reply written then reaches nobody
+//! and the client waits forever (seen about 1 call in 10 in the real-ROS 2 tier).
+//! `rmw_cyclonedds_cpp` servers wait for the client's reader before replying;
+//! ros2-client does not let us see the reply writer's matches, so we repeat the
+//! reply instead. A client takes the first copy and drops the others: they carry
+//! the request's sequence number, no longer pending.
 
+use std::cell::RefCell;
 use std::pin::pin;
+use std::time::Duration;
+
+use tokio::time::Instant;
 
 use futures::stream::{FusedStream, Stream, StreamExt};
 use ros2_client::rcl_interfaces::{
@@ -26,7 +40,7 @@ use ros2_client::{
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use tokio::sync::mpsc;
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 
 use crate::param_table::{Change, ParamTable, Validator};
 use crate::params::Parameters;
@@ -76,6 +90,65 @@ pub fn node_private(node: &Node, name: &str) -> String {
     format!("{}/{name}", fqn.trim_end_matches('/'))
 }
 
+/// Each reply is sent again after these delays (module docs).
+const RESEND_AFTER: [Duration; 2] = [Duration::from_millis(300), Duration::from_millis(1500)];
+
+/// A reply to send again.
+struct Pending<T> {
+    first: Instant,
+    /// Copies sent after the first.
+    resent: usize,
+    id: RmwRequestId,
+    response: T,
+}
+
+/// One server and its replies to repeat.
+struct Replier<'s, Req: Message, Resp: Message> {
+    server: &'s Server<Req, Resp>,
+    pending: RefCell<Vec<Pending<Resp>>>,
+}
+
+impl<'s, Req, Resp> Replier<'s, Req, Resp>
+where
+    Req: Message + Clone + 'static,
+    Resp: Message + Clone + 'static,
+{
+    fn new(server: &'s Server<Req, Resp>) -> Self {
+        Self {
+            server,
+            pending: RefCell::new(Vec::new()),
+        }
+    }
+
+    fn reply(&self, id: RmwRequestId, response: Resp) {
+        reply(self.server, id, response.clone());
+        self.pending.borrow_mut().push(Pending {
+            first: Instant::now(),
+            resent: 0,
+            id,
+            response,
+        });
+    }
+
+    fn next_due(&self) -> Option<Instant> {
+        self.pending
+            .borrow()
+            .iter()
+            .map(|p| p.first + RESEND_AFTER[p.resent])
+            .min()
+    }
+
+    fn resend_due(&self, now: Instant) {
+        self.pending.borrow_mut().retain_mut(|p| {
+            if p.first + RESEND_AFTER[p.resent] <= now {
+                reply(self.server, p.id, p.response.clone());
+                p.resent += 1;
+            }
+            p.resent < RESEND_AFTER.len()
+        });
+    }
+}
+
 /// What a set changed: the changes, and all parameters after them (what the node
 /// re-reads its settings from).
 #[derive(Debug, Clone)]
@@ -107,6 +180,14 @@ impl<'v> ParamService<'v> {
     ) -> Result<(Self, mpsc::UnboundedReceiver<Applied>), ServiceError> {
         let (tx, rx) = mpsc::unbounded_channel();
         let rcl = "rcl_interfaces";
+        let all = table.list(&[], 0).names;
+        let dynamic: Vec<&String> = all.iter().filter(|n| table.is_dynamic(n)).collect();
+        debug!(
+            declared = all.len(),
+            ?dynamic,
+            "parameter services of {}",
+            node_private(node, "")
+        );
         Ok((
             Self {
                 list: server(node, "list_parameters", rcl, "ListParameters")?,
@@ -130,75 +211,91 @@ impl<'v> ParamService<'v> {
 
     /// Answers requests until the future is dropped.
     pub async fn run(mut self) {
-        // Streams borrow the servers; the table and the validator are used between.
-        let servers = Servers {
-            list: &self.list,
-            get: &self.get,
-            types: &self.types,
-            describe: &self.describe,
-            set: &self.set,
-            set_atomically: &self.set_atomically,
-        };
-        let mut list = pin!(servers.list.receive_request_stream());
-        let mut get = pin!(servers.get.receive_request_stream());
-        let mut types = pin!(servers.types.receive_request_stream());
-        let mut describe = pin!(servers.describe.receive_request_stream());
-        let mut set = pin!(servers.set.receive_request_stream());
-        let mut atomic = pin!(servers.set_atomically.receive_request_stream());
+        // Streams and repliers borrow the servers; the table and the validator are
+        // used between.
+        let list_r = Replier::new(&self.list);
+        let get_r = Replier::new(&self.get);
+        let types_r = Replier::new(&self.types);
+        let describe_r = Replier::new(&self.describe);
+        let set_r = Replier::new(&self.set);
+        let atomic_r = Replier::new(&self.set_atomically);
+        let mut list = pin!(self.list.receive_request_stream());
+        let mut get = pin!(self.get.receive_request_stream());
+        let mut types = pin!(self.types.receive_request_stream());
+        let mut describe = pin!(self.describe.receive_request_stream());
+        let mut set = pin!(self.set.receive_request_stream());
+        let mut atomic = pin!(self.set_atomically.receive_request_stream());
         loop {
+            let due = [
+                list_r.next_due(),
+                get_r.next_due(),
+                types_r.next_due(),
+                describe_r.next_due(),
+                set_r.next_due(),
+                atomic_r.next_due(),
+            ]
+            .into_iter()
+            .flatten()
+            .min();
+            let resend = async {
+                match due {
+                    Some(t) => tokio::time::sleep_until(t).await,
+                    None => std::future::pending().await,
+                }
+            };
             tokio::select! {
                 Some(r) = list.next() => if let Some((id, req)) = ok(r) {
                     let result = self.table.list(&req.prefixes, req.depth);
-                    reply(servers.list, id, ListParametersResponse { result });
+                    list_r.reply(id, ListParametersResponse { result });
                 },
                 Some(r) = get.next() => if let Some((id, req)) = ok(r) {
                     let values = self.table.get(&req.names);
-                    reply(servers.get, id, GetParametersResponse { values });
+                    get_r.reply(id, GetParametersResponse { values });
                 },
                 Some(r) = types.next() => if let Some((id, req)) = ok(r) {
                     let values = self.table.types(&req.names);
-                    reply(servers.types, id, GetParameterTypesResponse { values });
+                    types_r.reply(id, GetParameterTypesResponse { values });
                 },
                 Some(r) = describe.next() => if let Some((id, req)) = ok(r) {
                     let values = self.table.describe(&req.names);
-                    reply(servers.describe, id, DescribeParametersResponse { values });
+                    describe_r.reply(id, DescribeParametersResponse { values });
                 },
                 Some(r) = set.next() => if let Some((id, req)) = ok(r) {
                     let mut applied = Vec::new();
                     let results = self.table.set_each(&req.parameter, &mut *self.validate, &mut applied);
                     log_results(&req, results.iter());
-                    self.notify(applied);
-                    reply(servers.set, id, SetParametersResponse { results });
+                    notify(&self.changes, &self.table, applied);
+                    set_r.reply(id, SetParametersResponse { results });
                 },
                 Some(r) = atomic.next() => if let Some((id, req)) = ok(r) {
                     let mut applied = Vec::new();
                     let result = self.table.set_atomically(&req.parameter, &mut *self.validate, &mut applied);
                     log_results(&req, std::iter::once(&result));
-                    self.notify(applied);
-                    reply(servers.set_atomically, id, SetParametersAtomicallyResponse { result });
+                    notify(&self.changes, &self.table, applied);
+                    atomic_r.reply(id, SetParametersAtomicallyResponse { result });
+                },
+                _ = resend => {
+                    let now = Instant::now();
+                    list_r.resend_due(now);
+                    get_r.resend_due(now);
+                    types_r.resend_due(now);
+                    describe_r.resend_due(now);
+                    set_r.resend_due(now);
+                    atomic_r.resend_due(now);
                 },
                 else => break,
             }
         }
     }
-
-    fn notify(&self, changes: Vec<Change>) {
-        if !changes.is_empty() {
-            let _ = self.changes.send(Applied {
-                changes,
-                parameters: self.table.parameters(),
-            });
-        }
-    }
 }
 
-struct Servers<'a> {
-    list: &'a Server<ListParametersRequest, ListParametersResponse>,
-    get: &'a Server<GetParametersRequest, GetParametersResponse>,
-    types: &'a Server<GetParameterTypesRequest, GetParameterTypesResponse>,
-    describe: &'a Server<DescribeParametersRequest, DescribeParametersResponse>,
-    set: &'a Server<SetParametersRequest, SetParametersResponse>,
-    set_atomically: &'a Server<SetParametersRequest, SetParametersAtomicallyResponse>,
+fn notify(tx: &mpsc::UnboundedSender<Applied>, table: &ParamTable, changes: Vec<Change>) {
+    if !changes.is_empty() {
+        let _ = tx.send(Applied {
+            changes,
+            parameters: table.parameters(),
+        });
+    }
 }
 
 fn log_results<'a>(
@@ -259,10 +356,13 @@ pub struct TriggerCall {
     id: RmwRequestId,
 }
 
-/// `std_srvs/srv/Trigger` services `~/<name>` of a node, answered by the node's loop.
+/// `std_srvs/srv/Trigger` services `~/<name>` of a node, answered by the node's
+/// loop; [`resend`](Self::resend) must run beside it (module docs).
 pub struct Triggers {
     names: Vec<String>,
     servers: Vec<Server<TriggerRequest, TriggerResponse>>,
+    pending: RefCell<Vec<(usize, Pending<TriggerResponse>)>>,
+    answered: tokio::sync::Notify,
 }
 
 impl Triggers {
@@ -275,6 +375,8 @@ impl Triggers {
         Ok(Self {
             names: names.iter().map(|n| n.to_string()).collect(),
             servers,
+            pending: RefCell::new(Vec::new()),
+            answered: tokio::sync::Notify::new(),
         })
     }
 
@@ -302,10 +404,47 @@ impl Triggers {
         } else {
             warn!(service = %self.names[call.index], "refused: {message}");
         }
-        reply(
-            &self.servers[call.index],
-            call.id,
-            TriggerResponse { success, message },
-        );
+        let response = TriggerResponse { success, message };
+        reply(&self.servers[call.index], call.id, response.clone());
+        self.pending.borrow_mut().push((
+            call.index,
+            Pending {
+                first: Instant::now(),
+                resent: 0,
+                id: call.id,
+                response,
+            },
+        ));
+        self.answered.notify_one();
+    }
+
+    /// Sends the answers again when due; never returns.
+    pub async fn resend(&self) {
+        loop {
+            let due = self
+                .pending
+                .borrow()
+                .iter()
+                .map(|(_, p)| p.first + RESEND_AFTER[p.resent])
+                .min();
+            match due {
+                Some(t) => tokio::select! {
+                    _ = tokio::time::sleep_until(t) => {}
+                    _ = self.answered.notified() => continue,
+                },
+                None => {
+                    self.answered.notified().await;
+                    continue;
+                }
+            }
+            let now = Instant::now();
+            self.pending.borrow_mut().retain_mut(|(i, p)| {
+                if p.first + RESEND_AFTER[p.resent] <= now {
+                    reply(&self.servers[*i], p.id, p.response.clone());
+                    p.resent += 1;
+                }
+                p.resent < RESEND_AFTER.len()
+            });
+        }
     }
 }

@@ -87,6 +87,16 @@ def ros2(*args, timeout=60, check=True):
     return p.stdout
 
 
+def param_set(node, name, value):
+    """`ros2 param set`: its verdict line (success on stdout, failure on stderr)."""
+    p = subprocess.run(["ros2", "param", "set", node, name, value], capture_output=True,
+                       text=True, timeout=60)
+    lines = [ln for ln in (p.stdout + p.stderr).splitlines()
+             if "Set parameter" in ln or "Setting parameter" in ln]
+    assert len(lines) == 1, f"ros2 param set {node} {name} {value}: {p.stdout}{p.stderr[-500:]}"
+    return lines[0].strip()
+
+
 class Proc:
     """A node or helper as a child process, its output in a file."""
 
@@ -272,10 +282,13 @@ def publish_demo(q, times=3):
          "trajectory_msgs/msg/JointTrajectory", trajectory_yaml(q), timeout=60)
 
 
-def check_pub_demonstrations(op, demos, work):
+def check_pub_demonstrations(op, demos, work, already=0):
     """Demonstrations by `ros2 topic pub` (three copies each) learned exactly like
-    `hsmm learn`: one demonstration per message, the model file bit-equal."""
+    `hsmm learn`: one demonstration per message, the model file bit-equal. The first
+    `already` of `demos` were published before."""
     for n, d in enumerate(demos, 1):
+        if n <= already:
+            continue
         publish_demo(d.q)
         wait_until(lambda: len(op.lines("demonstration learned")) >= n, 30,
                    f"demonstration {n} in the node's log")
@@ -296,6 +309,392 @@ def check_late_joiner(work):
     model = json.loads((Path(work) / "model.json").read_text())
     msg = echo_once("/hsmm/model", "hsmm_msgs/msg/HsmmModel")
     message_matches_file(msg, model, "late joiner")
+
+
+def check_param_list_get_describe():
+    names = ros2("param", "list", "/operator_node").split()
+    for want in ["lambda", "model_publish_rate", "segmentation.enabled", "topics.model",
+                 "use_sim_time"]:
+        assert want in names, f"ros2 param list /operator_node has no {want}: {names}"
+    assert "heartbeat_timeout" in ros2("param", "list", "/remote_node").split()
+    got = ros2("param", "get", "/operator_node", "lambda").strip()
+    assert got == "Double value is: 0.04", got
+    got = ros2("param", "get", "/operator_node", "joints").strip()
+    assert got.startswith("String values are: ") and "left_w2" in got, got
+    got = ros2("param", "get", "/operator_node", "segmentation.enabled").strip()
+    assert got == "Boolean value is: True", got
+    d = ros2("param", "describe", "/operator_node", "model_publish_rate", "lambda")
+    blocks = d.split("Parameter name:")[1:]
+    assert "Read only: true" not in blocks[0] and "Type: double" in blocks[0], d
+    assert "dynamic" in blocks[0], d
+    assert "Read only: true" in blocks[1], d
+
+
+def param_get(node, name):
+    return ros2("param", "get", node, name).strip()
+
+
+def check_param_set():
+    """Dynamic: applied; read-only or invalid: refused with a reason, unchanged."""
+    out = param_set("/operator_node", "model_publish_rate", "5.0")
+    assert out == "Set parameter successful", out
+    assert param_get("/operator_node", "model_publish_rate") == "Double value is: 5.0"
+    out = param_set("/operator_node", "lambda", "0.1")
+    assert out.startswith("Setting parameter failed") and "read-only" in out, out
+    assert param_get("/operator_node", "lambda") == "Double value is: 0.04"
+    out = param_set("/operator_node", "model_publish_rate", "-1.0")
+    assert out.startswith("Setting parameter failed") and "model_publish_rate" in out, out
+    assert param_get("/operator_node", "model_publish_rate") == "Double value is: 5.0"
+    out = param_set("/operator_node", "model_publish_rate", "3")
+    assert out.startswith("Setting parameter failed") and "integer" in out, out
+    out = param_set("/remote_node", "heartbeat_timeout", "0.8")
+    assert out == "Set parameter successful", out
+    out = param_set("/remote_node", "command_mode", "velocity")
+    assert "read-only" in out, out
+    assert param_get("/remote_node", "command_mode") == "String value is: position"
+
+
+def check_param_dump_round_trip(work, procs):
+    """`ros2 param dump` → file → restart with --params-file: the same values."""
+    dump = ros2("param", "dump", "/remote_node")
+    before = yaml.safe_load(dump)["/remote_node"]["ros__parameters"]
+    assert before["heartbeat_timeout"] == 0.8, before
+    path = Path(work) / "remote_dump.yaml"
+    path.write_text(dump)
+    old = procs["remote"]
+    assert old.stop() == 0, f"remote_node exited {old.proc.returncode}"
+    wait_until(lambda: "/remote_node" not in ros2("node", "list", "--no-daemon").split(), 30,
+               "the old remote_node to leave")
+    procs["remote"] = remote(work, "--ros-args", "--params-file", path, "--log-level", "debug")
+    wait_nodes("/remote_node")
+    after = yaml.safe_load(ros2("param", "dump", "/remote_node"))["/remote_node"]["ros__parameters"]
+    assert after == before, {k: (before.get(k), after.get(k)) for k in after
+                             if before.get(k) != after.get(k)}
+
+
+def check_param_order(work):
+    """--params-file and -p in command-line order, the later winning (as rcl)."""
+    f = Path(work) / "lambda.yaml"
+    f.write_text("operator_node:\n  ros__parameters:\n    lambda: 0.2\n")
+    def printed(*ros_args):
+        out = subprocess.run([BIN / "operator_node", "--print-parameters", "--ros-args",
+                              *map(str, ros_args)], capture_output=True, text=True, check=True)
+        return yaml.safe_load(out.stdout)["operator_node"]["ros__parameters"]["lambda"]
+    assert printed("-p", "lambda:=0.3", "--params-file", f) == 0.2
+    assert printed("--params-file", f, "-p", "lambda:=0.3") == 0.3
+
+
+def service_call(name, srv="std_srvs/srv/Trigger", request="{}"):
+    out = ros2("service", "call", name, srv, request, timeout=60)
+    m = re.search(r"success=(True|False), message='([^']*)'", out)
+    assert m, f"ros2 service call {name}: {out}"
+    return m.group(1) == "True", m.group(2)
+
+
+def status_mode():
+    return int(echo_once("/remote/status", "hsmm_msgs/msg/RemoteStatus")["mode"])
+
+
+def check_operator_services(op, work):
+    ok, msg = service_call("/operator_node/save")
+    model = json.loads((Path(work) / "model.json").read_text())
+    assert ok and f"saved revision {model['revision']}" in msg, msg
+    ok, msg = service_call("/operator_node/stop_recording")
+    assert ok, msg
+
+
+def check_remote_hold_release():
+    ok, msg = service_call("/remote_node/hold")
+    assert ok and "holding" in msg, msg
+    wait_until(lambda: status_mode() == 3, 10, "MODE_HOLD in /remote/status")
+    ok, msg = service_call("/remote_node/release")
+    assert ok, msg
+    # The operator's heartbeat is alive: back to teleop after resume_delay.
+    wait_until(lambda: status_mode() == 1, 15, "MODE_TELEOP after release")
+    ok, msg = service_call("/remote_node/release")
+    assert not ok and "not held" in msg, msg
+
+
+def check_reset(op, work):
+    old = json.loads((Path(work) / "model.json").read_text())
+    ok, msg = service_call("/operator_node/reset")
+    assert ok and "new model" in msg, msg
+    kept = list(Path(work).glob("model.json.prev-*"))
+    assert len(kept) == 1, kept
+    assert json.loads(kept[0].read_text())["revision"] == old["revision"]
+    assert not (Path(work) / "model.json").exists()
+
+
+def check_rosout(peer):
+    logs = peer.rosout()
+    ops = [m for m in logs if m.name == "operator_node"]
+    assert any("operator_node running" in m.msg and m.level == 20 for m in ops), \
+        [m.msg for m in ops][:10]
+    assert any("demonstration learned" in m.msg for m in ops)
+    assert any(m.name == "remote_node" and m.level == 10 for m in logs), \
+        "no debug line of remote_node (started with --log-level debug)"
+    assert not any(m.name == "operator_node" and m.level == 10 for m in logs), \
+        "debug lines of operator_node at the default level"
+
+
+def check_remaps(work):
+    """-r __node:= / __ns:= / topic remaps: a second operator under another name."""
+    other = Path(work) / "other"
+    other.mkdir()
+    p = operator(other, "--fresh", "--ros-args", "-r", "__node:=op2", "-r", "__ns:=/lab",
+                 "-r", "/hsmm/model:=/lab/model", "-p", "use_sim_time:=false")
+    try:
+        wait_nodes("/lab/op2")
+        out = ros2("topic", "info", "/lab/model")
+        assert "Publisher count: 1" in out, out
+        assert param_get("/lab/op2", "topics.model") == "String value is: /lab/model"
+        pubs = ros2("topic", "info", "/hsmm/model")
+        assert "Publisher count: 1" in pubs, pubs  # only the first operator
+    finally:
+        assert p.stop() == 0, p.text()[-1500:]
+
+
+class Peer:
+    """An rclpy node in this process: /rosout and /remote/status readers, left-arm
+    commands for the simulator."""
+
+    def __init__(self):
+        import threading
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+        from rcl_interfaces.msg import Log
+        from hsmm_msgs.msg import RemoteStatus
+        from baxter_core_msgs.msg import JointCommand
+        # Jazzy's rmw warns about every endpoint without a type hash (ours announce
+        # none yet): keep this process's own output readable.
+        rclpy.init(args=["--ros-args", "--log-level", "rmw_cyclonedds_cpp:=error"])
+        self.rclpy = rclpy
+        self.node = rclpy.create_node("tier_peer")
+        self.lock = threading.Lock()
+        self.logs, self.statuses = [], []
+        latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+        self.node.create_subscription(Log, "/rosout", self._log, latched)
+        self.node.create_subscription(RemoteStatus, "/remote/status", self._status, reliable)
+        self.left = self.node.create_publisher(JointCommand, "/robot/limb/left/joint_command",
+                                               reliable)
+        self.JointCommand = JointCommand
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _log(self, m):
+        with self.lock:
+            self.logs.append(m)
+
+    def _status(self, m):
+        with self.lock:
+            self.statuses.append((time.monotonic(), m))
+
+    def rosout(self):
+        with self.lock:
+            return list(self.logs)
+
+    def status_since(self, t):
+        with self.lock:
+            return [m for at, m in self.statuses if at >= t]
+
+    def command_left(self, q):
+        m = self.JointCommand()
+        m.mode = 1
+        m.names = LEFT
+        m.command = [float(x) for x in q]
+        self.left.publish(m)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+# ---------------------------------------------------- the demo story, rclpy sim
+
+
+def resample(times, values, first_ns, samples):
+    """operator_node's rule (operator_node/src/resample.rs), written again: grid
+    g = first + k·dt; between inputs a ≤ g ≤ b, q = (1 − w)·q_a + w·q_b,
+    w = (g − t_a)/(t_b − t_a) from integer nanoseconds."""
+    import bisect
+    import numpy as np
+    out = []
+    for k in range(samples):
+        g = first_ns + k * DT_NS
+        b = bisect.bisect_left(times, g)
+        assert b < len(times), f"grid time {g} after the last joint state"
+        if times[b] == g:
+            out.append(np.array(values[b]))
+            continue
+        a = b - 1
+        assert a >= 0, f"grid time {g} before the first joint state"
+        w = float(g - times[a]) / float(times[b] - times[a])
+        out.append((1.0 - w) * np.array(values[a]) + w * np.array(values[b]))
+    return out
+
+
+def sim_record(path):
+    rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    return rows
+
+
+def play(peer, q, rate=100.0):
+    """The operator's hand: left-arm position commands at `rate`, one per sample."""
+    period = 1.0 / rate
+    t = time.monotonic()
+    for p in q:
+        peer.command_left(p)
+        t += period
+        time.sleep(max(0.0, t - time.monotonic()))
+
+
+def move_to(peer, q, seconds=1.5):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        peer.command_left(q)
+        time.sleep(0.02)
+
+
+def gate(on, how):
+    if how == "topic":
+        ros2("topic", "pub", "-w", "1", "-t", "3", "-r", "10", "/operator/recording",
+             "std_msgs/msg/Bool", "{data: %s}" % ("true" if on else "false"))
+    else:
+        ok, msg = service_call("/operator_node/" + ("start_recording" if on else "stop_recording"))
+        assert ok, msg
+
+
+def check_story_learning(story, demos):
+    """Kinesthetic demonstrations into the rclpy simulator's left arm, delimited by
+    the recording gate (`ros2 topic pub std_msgs/Bool`, then the Trigger services):
+    learned exactly like `hsmm learn` on the simulator's joint states."""
+    peer, op, work = story["peer"], story["op"], story["work"]
+    for n, (d, how) in enumerate(zip(demos, ["topic", "service", "topic"]), 1):
+        move_to(peer, d.q[0])
+        gate(True, how)
+        play(peer, d.q)
+        time.sleep(0.3)
+        gate(False, how)
+        wait_until(lambda: len(op.lines("demonstration learned")) >= n, 20,
+                   f"demonstration {n} in the node's log")
+    learned = op.lines("demonstration learned")
+    assert len(learned) == len(demos), learned
+    assert all(d["source"] == "gate" for d in learned), learned
+    rows = sim_record(story["record"])
+    times = [r["stamp_ns"] for r in rows]
+    values = [r["left"] for r in rows]
+    samples = [resample(times, values, int(d["first_ns"]), int(d["samples"])) for d in learned]
+    want = hsmm_learn(samples, work)
+    got = json.loads((Path(work) / "model.json").read_text())
+    assert_same_model(got, want, "gate demonstrations vs hsmm learn", tol=1e-9)
+    story["model"] = got
+    print(f"     {len(demos)} gate demonstrations: K = {len(got['priors'])}, "
+          f"revision {got['revision']}, equal to hsmm learn (1e-9)")
+
+
+def check_story_link_drop(story, demo, drop_at=0.8):
+    """Teleoperate a new motion, the right arm following the mirrored left arm;
+    the operator dies at 80 % of the reach: remote_node finishes autonomously and
+    holds at the receptacle."""
+    import numpy as np
+    from world import kinematics as kin
+    peer, op = story["peer"], story["op"]
+    wait_until(lambda: any(m.revision == story["model"]["revision"]
+                           for m in peer.status_since(0)), 20, "the remote to use the model")
+    move_to(peer, demo.q[0], seconds=2.0)
+    t0 = time.monotonic()
+    play(peer, demo.q[: int(len(demo.q) * drop_at)])
+    modes = [m.mode for m in peer.status_since(t0)]
+    assert 1 in modes and 2 not in modes, f"not in teleop while teleoperated: {set(modes)}"
+    op.stop(signal.SIGKILL)  # the link fails: no heartbeat, no teleop command
+    t_drop = time.monotonic()
+    wait_until(lambda: any(m.mode == 2 for m in peer.status_since(t_drop)), 5,
+               "MODE_AUTONOMOUS after the heartbeat stopped")
+    wait_until(lambda: any(m.mode == 3 for m in peer.status_since(t_drop)), 40,
+               "MODE_HOLD: the autonomous motion settled")
+    right = np.array(sim_record(story["record"])[-1]["right"])
+    target = kin.fk(kin.mirror(np.array(demo.q[-1])), "right")
+    tip = kin.fk(right, "right")
+    miss = float(np.linalg.norm(np.asarray(tip)[:3] - np.asarray(target)[:3]))
+    print(f"     link dropped at {drop_at:.0%} of the reach: right gripper tip "
+          f"{miss * 100:.2f} cm from the mirrored end of the operator's motion")
+    assert miss < 0.02, f"{miss * 100:.2f} cm off"
+
+
+def check_clean_logs(*procs):
+    """No WARN or ERROR line in a run without bad input."""
+    for p in procs:
+        bad = [ln for ln in p.text().splitlines() if " WARN " in ln or " ERROR " in ln]
+        assert not bad, f"{p.name}: {bad[:5]}"
+
+
+def story(tier, work):
+    from world import hotstab
+    demos = hotstab.generate(seed=5, per_receptacle=1)
+    new = hotstab.generate(seed=11, per_receptacle=1)[0]
+    swork = Path(work) / "story"
+    swork.mkdir()
+    record = swork / "sim.jsonl"
+    sim = Proc("baxter_sim", ["python3", HERE / "baxter_sim.py", "--record", record], swork)
+    op = operator(swork, "--fresh", "--ros-args", "-p", "segmentation.enabled:=false")
+    rm = remote(swork, "--ros-args", "-p", "generation:=deterministic")
+    peer = tier.peer
+    st = {"peer": peer, "op": op, "work": swork, "record": record}
+    try:
+        tier.check("story: simulator and nodes up", wait_nodes, "/baxter_sim", "/operator_node",
+                   "/remote_node")
+        tier.check("story: gate demonstrations (ros2 topic pub Bool, services) = hsmm learn",
+                   check_story_learning, st, demos)
+        if "model" in st:
+            tier.check("story: link drop at 80 %, remote finishes at the receptacle",
+                       check_story_link_drop, st, new)
+    finally:
+        rm.stop()
+        sim.stop()
+        op.stop()
+    tier.check("story: no WARN or ERROR in the nodes' logs", check_clean_logs, op, rm)
+
+
+# ------------------------------------------------------------------ ros2 launch
+
+
+def check_launch(work):
+    """`ros2 launch launch_scripts/hsmm_teleop.launch.py`: both nodes, parameter
+    files, log_level; Ctrl-C stops everything."""
+    lwork = Path(work) / "launch"
+    lwork.mkdir()
+    params = yaml.safe_load((REPO / "config" / "operator_node.yaml").read_text())
+    params["operator_node"]["ros__parameters"]["model_file"] = str(lwork / "model.json")
+    params["operator_node"]["ros__parameters"]["model_publish_rate"] = 4.0
+    op_params = lwork / "operator.yaml"
+    op_params.write_text(yaml.safe_dump(params))
+    launch = Proc("launch", ["ros2", "launch", REPO / "launch_scripts" / "hsmm_teleop.launch.py",
+                             f"bin_dir:={BIN}", f"operator_params:={op_params}",
+                             "log_level:=debug"], lwork)
+    try:
+        wait_nodes("/operator_node", "/remote_node")
+        assert param_get("/operator_node", "model_publish_rate") == "Double value is: 4.0"
+        assert param_get("/operator_node", "model_file") == f"String value is: {lwork / 'model.json'}"
+        t = time.monotonic()
+        launch.proc.send_signal(signal.SIGINT)
+        rc = launch.proc.wait(30)
+        took = time.monotonic() - t
+        assert rc == 0, f"ros2 launch exited {rc}: {launch.text()[-1500:]}"
+        text = launch.text()
+        assert "DEBUG" in text, "log_level:=debug did not reach the nodes"
+        for name in ("operator_node", "remote_node"):
+            assert re.search(rf"\[{name}-\d+\]: process has finished cleanly", text), \
+                f"{name} did not finish cleanly:\n{text[-1500:]}"
+        print(f"     ros2 launch stopped by Ctrl-C in {took:.1f} s")
+    finally:
+        launch.stop()
 
 
 # --------------------------------------------------------------------- main
@@ -321,9 +720,9 @@ def main():
     from world import hotstab
     demos = hotstab.generate(seed=3, per_receptacle=1)
 
+    peer = Peer()
     op = operator(work, "--fresh", "--seed", "7")
-    rm = remote(work)
-    procs = [op, rm]
+    nodes = {"operator": op, "remote": remote(work)}
     try:
         tier.check("nodes start and appear in ros2 node list", wait_nodes,
                    "/operator_node", "/remote_node")
@@ -335,10 +734,31 @@ def main():
         tier.check("late joiner ros2 topic echo --once /hsmm/model (1 revision)",
                    check_late_joiner, work)
         tier.check("ros2 topic pub demonstrations = hsmm learn (3)", check_pub_demonstrations,
-                   op, demos, work) if False else None
+                   op, demos, work, 1)
+        tier.check("late joiner ros2 topic echo --once /hsmm/model (newest of 3 revisions)",
+                   check_late_joiner, work)
+        tier.check("ros2 param list/get/describe", check_param_list_get_describe)
+        tier.check("ros2 param set: dynamic applied, read-only and invalid refused",
+                   check_param_set)
+        tier.check("--params-file and -p in command-line order", check_param_order, work)
+        tier.check("ros2 service call operator save/stop_recording", check_operator_services,
+                   op, work)
+        tier.check("ros2 service call remote hold/release", check_remote_hold_release)
+        tier.check("ros2 param dump -> --params-file round trip (remote restarted)",
+                   check_param_dump_round_trip, work, nodes)
+        tier.check("remaps: -r __node:= __ns:= and a topic", check_remaps, work)
+        time.sleep(1.0)
+        tier.check("/rosout: node name, level, --log-level", check_rosout, peer)
+        tier.check("ros2 service call operator reset", check_reset, op, work)
     finally:
-        for p in procs:
+        for p in nodes.values():
             p.stop()
+    tier.peer = peer
+    try:
+        story(tier, work)
+        tier.check("ros2 launch hsmm_teleop.launch.py (Ctrl-C)", check_launch, work)
+    finally:
+        peer.close()
     ok = tier.summary(time.monotonic() - t0)
     sys.exit(0 if ok else 1)
 
