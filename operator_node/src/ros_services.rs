@@ -77,7 +77,7 @@ pub fn handle(
             match (on, session.in_demonstration()) {
                 (true, _) => (true, "recording: the next arm motion is a demonstration".into()),
                 (false, _) if session.stats().demonstrations > before => {
-                    (true, format!("demonstration learned, revision {}", session.revision()))
+                    (true, format!("demonstration ended: the model is at revision {}", session.revision()))
                 }
                 (false, _) => (true, "recording stopped (no demonstration was learned)".into()),
             }

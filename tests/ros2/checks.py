@@ -42,8 +42,8 @@ class Tier:
         self.only = only
         self.results = []  # (name, ok, why)
 
-    def check(self, name, fn, *args):
-        if self.only and not any(k in name for k in self.only):
+    def check(self, name, fn, *args, always=False):
+        if self.only and not always and not any(k in name for k in self.only):
             return None
         t0 = time.monotonic()
         try:
@@ -113,9 +113,11 @@ class Proc:
         return ANSI.sub("", self.log_path.read_text())
 
     def lines(self, message):
+        """The node's log lines with `message` (tracing's own, not inside a field),
+        as dicts of their key=value fields."""
         out = []
         for line in self.text().splitlines():
-            if message in line:
+            if re.search(r": " + re.escape(message) + r"( |$)", line):
                 out.append({k: v.strip('"') for k, v in
                             re.findall(r'(\w+)=("[^"]*"|\[[^\]]*\]|\S+)', line)})
         return out
@@ -171,7 +173,9 @@ def assert_same_model(got, want, what, tol=0.0):
         if key in ("model_id",):
             continue
         a, b = got.get(key), want[key]
-        if tol == 0.0 or not isinstance(b, (list, float)):
+        numeric = isinstance(b, (list, float)) and all(
+            isinstance(x, (int, float)) for x in flat(b))
+        if tol == 0.0 or not numeric:
             assert a == b, f"{what}: {key} differs"
         else:
             fa, fb = flat(a), flat(b)
@@ -712,7 +716,7 @@ def main():
     work = tempfile.mkdtemp(prefix="ros2-tier-")
     print(f"ros2 tier: ROS_DISTRO={os.environ.get('ROS_DISTRO')} "
           f"RMW={os.environ.get('RMW_IMPLEMENTATION')} work={work}", flush=True)
-    if not tier.check("colcon build hsmm_msgs baxter_core_msgs", check_colcon, args):
+    if not tier.check("colcon build hsmm_msgs baxter_core_msgs", check_colcon, args, always=True):
         tier.summary(time.monotonic() - t0)
         sys.exit(1)
     tier.check("ros2 interface show", check_interface_show)

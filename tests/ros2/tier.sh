@@ -26,4 +26,4 @@ if [ -z "${ROS_DISTRO:-}" ]; then
 fi
 
 cargo build --quiet -p operator_node -p remote_node -p hsmm --bins
-exec tests/isolated.sh tests/ros2/inside.sh
+exec tests/isolated.sh tests/ros2/inside.sh "$@"
