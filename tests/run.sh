@@ -4,8 +4,8 @@
 # and Python test inside a private network namespace that holds only loopback, so
 # no DDS discovery traffic can leave this machine.
 #
-#   tests/run.sh            # everything
-#   tests/run.sh --quick    # Rust tests only (no Python world)
+#   tests/run.sh            # everything, then the real-ROS 2 tier (tests/ros2/)
+#   tests/run.sh --quick    # Rust tests only (no Python world, no ROS 2)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -23,5 +23,11 @@ tests/isolated.sh cargo test --workspace --offline --quiet
 
 if ! $quick; then
     echo "== Python test world and wire tests (isolated network namespace)"
-    tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests
+    tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests \
+        --ignore=tests/ros2
+
+    # ROS 2 from ../shared/ros2 unless one is sourced; its own summary line
+    # "ros2 tier: N checks, M passed".
+    echo "== real ROS 2 tier (isolated network namespace)"
+    tests/ros2/tier.sh
 fi

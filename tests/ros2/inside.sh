@@ -4,9 +4,10 @@
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$repo"
-# Debian's python3 first: rclpy is built for it (not for a venv on PATH).
-export PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
+# The bundled ROS 2: Debian's python3 first (rclpy is built for it, not for a
+# venv on PATH), then its setup. A ROS 2 the user sourced is taken as it is.
 if [ -n "${HSMM_ROS2_SETUP:-}" ]; then
+    export PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
     set +u; source "$HSMM_ROS2_SETUP"; set -u
 fi
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_cyclonedds_cpp}"
