@@ -52,12 +52,7 @@ pub fn validate(p: &Parameters) -> std::result::Result<Settings, String> {
 }
 
 /// What a Trigger call did: success, a one-line message.
-pub fn handle(
-    name: &str,
-    session: &mut OperatorSession,
-    path: &Path,
-    now: u64,
-) -> (bool, String) {
+pub fn handle(name: &str, session: &mut OperatorSession, path: &Path, now: u64) -> (bool, String) {
     match name {
         "save" => match session.model() {
             None => (false, "no model yet: nothing to save".into()),
@@ -74,12 +69,22 @@ pub fn handle(
             let on = name == "start_recording";
             let before = session.stats().demonstrations;
             session.handle_recording(now, on);
-            match (on, session.in_demonstration()) {
-                (true, _) => (true, "recording: the next arm motion is a demonstration".into()),
-                (false, _) if session.stats().demonstrations > before => {
-                    (true, format!("demonstration ended: the model is at revision {}", session.revision()))
-                }
-                (false, _) => (true, "recording stopped (no demonstration was learned)".into()),
+            if on {
+                (
+                    true,
+                    "recording: the next arm motion is a demonstration".into(),
+                )
+            } else if session.stats().demonstrations > before {
+                let revision = session.revision();
+                (
+                    true,
+                    format!("demonstration ended: the model is at revision {revision}"),
+                )
+            } else {
+                (
+                    true,
+                    "recording stopped (no demonstration was learned)".into(),
+                )
             }
         }
         other => (false, format!("unknown service {other}")),

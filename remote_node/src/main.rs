@@ -137,7 +137,7 @@ fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(RemoteParams
         .map(ParamSource::File)
         .collect();
     sources.extend(ros.params.iter().cloned());
-    let mut p = Parameters::load(node_name, &sources)?;
+    let mut p = Parameters::load_sources(node_name, &sources)?;
     rosnode::take_use_sim_time(&mut p)?;
     let number = |x: f64| Value::Number(x.into());
     for (name, value) in [

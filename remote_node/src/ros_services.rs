@@ -48,7 +48,10 @@ pub fn handle(name: &str, controller: &mut RemoteController, now: Nanos) -> (boo
         "hold" => {
             let was = controller.mode();
             controller.hold(now);
-            (true, format!("holding position (was {was:?}) until ~/release"))
+            (
+                true,
+                format!("holding position (was {was:?}) until ~/release"),
+            )
         }
         "release" if !controller.held() => (false, "not held".into()),
         "release" => {

@@ -327,3 +327,51 @@ fn feedback_loss_stops_motion() {
         }
     }
 }
+
+#[test]
+fn hold_overrides_the_link_until_release() {
+    let mut r = Run::new(RemoteParams::default()).with_model();
+    r.heartbeat = true;
+    r.run(1_000, None);
+    assert_eq!(r.c.mode(), Mode::Teleop);
+    r.c.hold(r.t);
+    assert!(r.c.held());
+    r.run(500, None);
+    assert_eq!(r.c.mode(), Mode::Hold, "held although the link is alive");
+    // The link drops while held: no autonomous motion.
+    r.heartbeat = false;
+    assert_eq!(r.run(2_000, Some(Mode::Autonomous)), None);
+    assert_eq!(r.c.mode(), Mode::Hold);
+    // Released with the link back: teleop after resume_delay of steady heartbeat.
+    r.heartbeat = true;
+    let released = r.t;
+    r.c.release(r.t);
+    assert!(!r.c.held());
+    let at = r.run(2_000, Some(Mode::Teleop)).expect("back to teleop");
+    assert!(
+        at - released >= 500 * MS,
+        "teleop {} ms after release",
+        (at - released) / MS
+    );
+}
+
+#[test]
+fn dynamic_parameters_apply_at_once() {
+    let mut r = Run::new(RemoteParams::default()).with_model();
+    r.heartbeat = true;
+    r.run(1_000, None);
+    let longer = RemoteParams {
+        heartbeat_timeout: 2.0,
+        control_rate: 50.0, // not dynamic: ignored
+        ..Default::default()
+    };
+    r.c.apply_dynamic(&longer.validate().unwrap());
+    assert_eq!(r.c.settings().heartbeat_timeout, 2_000 * MS);
+    assert_eq!(r.c.settings().period, 10 * MS);
+    r.heartbeat = false;
+    let last = r.c.last_heartbeat().unwrap();
+    let at = r
+        .run(3_000, Some(Mode::Autonomous))
+        .expect("went autonomous");
+    assert_eq!(at - last, 2_010 * MS);
+}

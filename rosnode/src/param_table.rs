@@ -406,13 +406,9 @@ pub fn from_wire(v: &raw::ParameterValue) -> Result<Value, String> {
                 .collect(),
         ),
         T::DOUBLE_ARRAY => Value::Sequence(v.double_array.iter().copied().map(num).collect()),
-        T::STRING_ARRAY => Value::Sequence(
-            v.string_array
-                .iter()
-                .cloned()
-                .map(Value::String)
-                .collect(),
-        ),
+        T::STRING_ARRAY => {
+            Value::Sequence(v.string_array.iter().cloned().map(Value::String).collect())
+        }
         other => return Err(format!("unknown parameter type {other}")),
     })
 }
@@ -425,7 +421,10 @@ mod tests {
         let mut values = BTreeMap::new();
         values.insert("lambda".to_string(), Value::from(0.04));
         values.insert("gamma".to_string(), Value::from(1e-4));
-        values.insert("joints".to_string(), serde_yaml_ng::from_str("[a, b]").unwrap());
+        values.insert(
+            "joints".to_string(),
+            serde_yaml_ng::from_str("[a, b]").unwrap(),
+        );
         values.insert("segmentation.enabled".to_string(), Value::Bool(true));
         values.insert("segmentation.stop_speed".to_string(), Value::from(0.03));
         values.insert("topics.model".to_string(), Value::from("/hsmm/model"));
@@ -460,8 +459,17 @@ mod tests {
     #[test]
     fn values_round_trip_through_the_wire_types() {
         for yaml in [
-            "true", "3", "-1", "0.5", "1.0e-300", "text", "[1, 2]", "[1.5, 2]", "[a, b]",
-            "[true, false]", "[]",
+            "true",
+            "3",
+            "-1",
+            "0.5",
+            "1.0e-300",
+            "text",
+            "[1, 2]",
+            "[1.5, 2]",
+            "[a, b]",
+            "[true, false]",
+            "[]",
         ] {
             let v: Value = serde_yaml_ng::from_str(yaml).unwrap();
             let back = from_wire(&to_wire(&v)).unwrap();
@@ -550,7 +558,10 @@ mod tests {
         assert!(r[0].successful && !r[1].successful);
         assert_eq!(applied, [("lambda".to_string(), Value::from(0.5))]);
         let r = t.set_atomically(
-            &[param("lambda", "0.1"), param("segmentation.stop_speed", "0.02")],
+            &[
+                param("lambda", "0.1"),
+                param("segmentation.stop_speed", "0.02"),
+            ],
             &mut validator,
             &mut applied,
         );

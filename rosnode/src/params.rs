@@ -57,9 +57,32 @@ pub struct Parameters {
 }
 
 impl Parameters {
+    /// The files in order, then the overrides (`name`, YAML text): for callers
+    /// that hold them apart; a command line is [`load_sources`](Self::load_sources).
+    pub fn load(
+        node_name: &str,
+        files: &[PathBuf],
+        overrides: &[(String, String)],
+    ) -> Result<Parameters, ParamError> {
+        let sources: Vec<ParamSource> = files
+            .iter()
+            .cloned()
+            .map(ParamSource::File)
+            .chain(
+                overrides
+                    .iter()
+                    .map(|(n, v)| ParamSource::Param(n.clone(), v.clone())),
+            )
+            .collect();
+        Self::load_sources(node_name, &sources)
+    }
+
     /// Applies `sources` in order: the `node_name` (also `/node_name` and `/**`)
     /// sections of each file, each `-p` value.
-    pub fn load(node_name: &str, sources: &[ParamSource]) -> Result<Parameters, ParamError> {
+    pub fn load_sources(
+        node_name: &str,
+        sources: &[ParamSource],
+    ) -> Result<Parameters, ParamError> {
         let mut p = Parameters::default();
         for source in sources {
             match source {
@@ -208,7 +231,7 @@ mod tests {
     fn files_then_overrides_then_flags() {
         let a = file("operator_node:\n  ros__parameters:\n    lambda: 0.2\n    topics:\n      model: /m\nremote_node:\n  ros__parameters:\n    lambda: 9.0\n");
         let b = file("/**:\n  ros__parameters:\n    joint_names: [a, b]\n");
-        let mut p = Parameters::load(
+        let mut p = Parameters::load_sources(
             "operator_node",
             &[
                 ParamSource::File(a.clone()),
@@ -228,7 +251,7 @@ mod tests {
             Settings::default()
         );
         // Command-line order, the later winning (as rcl): a file after -p wins.
-        let later = Parameters::load(
+        let later = Parameters::load_sources(
             "operator_node",
             &[
                 ParamSource::Param("lambda".into(), "0.3".into()),
@@ -241,21 +264,26 @@ mod tests {
 
     #[test]
     fn errors_name_the_key_or_the_file() {
-        let p = Parameters::load("n", &[ParamSource::Param("lambda".into(), "fast".into())]).unwrap();
+        let p =
+            Parameters::load_sources("n", &[ParamSource::Param("lambda".into(), "fast".into())])
+                .unwrap();
         let e = p.parse::<Settings>().unwrap_err().to_string();
         assert!(e.starts_with("parameter lambda:"), "{e}");
-        let p = Parameters::load("n", &[ParamSource::Param("lamda".into(), "1".into())]).unwrap();
+        let p = Parameters::load_sources("n", &[ParamSource::Param("lamda".into(), "1".into())])
+            .unwrap();
         let e = p.parse::<Settings>().unwrap_err().to_string();
         assert!(e.contains("lamda"), "{e}");
         let bad = file("n: [1, 2");
-        let e = Parameters::load("n", &[ParamSource::File(bad.clone())]).unwrap_err();
+        let e = Parameters::load_sources("n", &[ParamSource::File(bad.clone())]).unwrap_err();
         assert!(
             matches!(e, ParamError::File { ref path, .. } if *path == bad),
             "{e}"
         );
-        let e = Parameters::load("n", &[ParamSource::File("/nonexistent.yaml".into())]).unwrap_err();
+        let e = Parameters::load_sources("n", &[ParamSource::File("/nonexistent.yaml".into())])
+            .unwrap_err();
         assert!(e.to_string().contains("/nonexistent.yaml"));
-        let e = Parameters::load("n", &[ParamSource::File(file("n:\n  params: {}\n"))]).unwrap_err();
+        let e = Parameters::load_sources("n", &[ParamSource::File(file("n:\n  params: {}\n"))])
+            .unwrap_err();
         assert!(e.to_string().contains("ros__parameters"));
     }
 }

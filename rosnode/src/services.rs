@@ -26,12 +26,12 @@ use std::time::Duration;
 
 use tokio::time::Instant;
 
-use futures::stream::{FusedStream, Stream, StreamExt};
+use futures::stream::{FusedStream, StreamExt};
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
-    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse,
-    ListParametersRequest, ListParametersResponse, SetParametersAtomicallyResponse,
-    SetParametersRequest, SetParametersResponse,
+    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest,
+    ListParametersResponse, SetParametersAtomicallyResponse, SetParametersRequest,
+    SetParametersResponse,
 };
 use ros2_client::service::Server;
 use ros2_client::{
@@ -386,12 +386,10 @@ impl Triggers {
     }
 
     /// Every call to any of the services, in arrival order per service.
-    pub fn calls(&self) -> impl Stream<Item = TriggerCall> + FusedStream + '_ {
+    pub fn calls(&self) -> impl FusedStream<Item = TriggerCall> + '_ {
         futures::stream::select_all(self.servers.iter().enumerate().map(|(index, s)| {
             s.receive_request_stream()
-                .filter_map(move |r| async move {
-                    ok(r).map(|(id, _)| TriggerCall { index, id })
-                })
+                .filter_map(move |r| async move { ok(r).map(|(id, _)| TriggerCall { index, id }) })
                 .boxed_local()
         }))
     }
