@@ -679,11 +679,17 @@ def check_launch(work):
     params["operator_node"]["ros__parameters"]["model_publish_rate"] = 4.0
     op_params = lwork / "operator.yaml"
     op_params.write_text(yaml.safe_dump(params))
+    # with_sim:=true starts the Cyclone world's simulator (tests/setup_world.sh made
+    # its venv before this tier in tests/run.sh).
+    with_sim = (REPO / ".venv" / "bin" / "python").exists()
     launch = Proc("launch", ["ros2", "launch", REPO / "launch_scripts" / "hsmm_teleop.launch.py",
                              f"bin_dir:={BIN}", f"operator_params:={op_params}",
-                             "log_level:=debug"], lwork)
+                             "log_level:=debug", f"with_sim:={str(with_sim).lower()}"], lwork)
     try:
         wait_nodes("/operator_node", "/remote_node")
+        if with_sim:
+            wait_until(lambda: "Publisher count: 1" in ros2("topic", "info", "/robot/joint_states"),
+                       20, "the launched simulator's /robot/joint_states")
         assert param_get("/operator_node", "model_publish_rate") == "Double value is: 4.0"
         assert param_get("/operator_node", "model_file") == f"String value is: {lwork / 'model.json'}"
         t = time.monotonic()
@@ -696,9 +702,24 @@ def check_launch(work):
         for name in ("operator_node", "remote_node"):
             assert re.search(rf"\[{name}-\d+\]: process has finished cleanly", text), \
                 f"{name} did not finish cleanly:\n{text[-1500:]}"
-        print(f"     ros2 launch stopped by Ctrl-C in {took:.1f} s")
+        print(f"     ros2 launch (with_sim:={str(with_sim).lower()}) stopped by Ctrl-C "
+              f"in {took:.1f} s")
     finally:
         launch.stop()
+
+
+def check_launch_sim_needs_venv(work):
+    """with_sim:=true without the venv stops with a line saying what to run."""
+    import shutil
+    fake = Path(work) / "fake_repo"
+    (fake / "launch_scripts").mkdir(parents=True)
+    shutil.copy(REPO / "launch_scripts" / "hsmm_teleop.launch.py", fake / "launch_scripts")
+    p = subprocess.run(["ros2", "launch", fake / "launch_scripts" / "hsmm_teleop.launch.py",
+                        f"bin_dir:={BIN}", "with_sim:=true"], capture_output=True, text=True,
+                       timeout=60)
+    out = p.stdout + p.stderr
+    assert p.returncode != 0, out[-1000:]
+    assert "needs the test world's Python venv" in out and "setup_world.sh" in out, out[-1000:]
 
 
 # --------------------------------------------------------------------- main
@@ -761,6 +782,8 @@ def main():
     try:
         story(tier, work)
         tier.check("ros2 launch hsmm_teleop.launch.py (Ctrl-C)", check_launch, work)
+        tier.check("ros2 launch with_sim:=true without the venv says so",
+                   check_launch_sim_needs_venv, work)
     finally:
         peer.close()
     ok = tier.summary(time.monotonic() - t0)
