@@ -40,10 +40,14 @@ operator_node:
     # Largest rate of model publications while a demonstration runs (Hz); the model
     # is always published at the end of a demonstration (0: only then).
     model_publish_rate: 2.0
-    # Demonstrations delimited by arm motion, until the recording gate is first used.
+    # Demonstrations delimited by arm motion (until the recording gate is first used
+    # in a run). Off unless you choose it here: otherwise ordinary teleoperation
+    # would be learned as demonstrations; with it off, demonstrations come from the
+    # recording gate, the ~/start_recording and ~/stop_recording services and
+    # /operator/demonstration.
     # Joint speed = Euclidean norm of the joint velocities (rad/s) on the dt grid.
     segmentation:
-      enabled: true
+      enabled: false
       start_speed: 0.1      # starts when above this for start_time (s)
       stop_speed: 0.03      # ends when below this (< start_speed) for stop_time (s)
       start_time: 0.1

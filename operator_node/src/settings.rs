@@ -53,7 +53,9 @@ pub struct Config {
     /// Largest rate of model publications while a demonstration runs, Hz; 0: only
     /// at its end.
     pub model_publish_rate: f64,
-    /// Automatic segmentation by arm motion (until the recording gate is used).
+    /// Automatic segmentation by arm motion (until the recording gate is used in
+    /// that run). Off unless chosen: a restarted operator must not take ordinary
+    /// teleoperation for demonstrations (issue 10, item 8).
     #[serde(rename = "segmentation.enabled")]
     pub segmentation_enabled: bool,
     /// A demonstration starts when the joint speed (rad/s, Euclidean norm of the
@@ -99,7 +101,7 @@ impl Default for Config {
             heartbeat_rate: 20.0,
             teleop_rate: 100.0,
             model_publish_rate: 2.0,
-            segmentation_enabled: true,
+            segmentation_enabled: false,
             start_speed: 0.1,
             stop_speed: 0.03,
             start_time: 0.1,
@@ -406,7 +408,12 @@ mod tests {
         let s = Settings::default();
         assert_eq!(s.dt_ns, 10_000_000);
         assert_eq!(s.heartbeat_period_ns, Some(50_000_000));
-        let seg = s.segmentation.unwrap();
+        assert_eq!(s.segmentation, None, "motion segmentation must be chosen");
+        let chosen = Config {
+            segmentation_enabled: true,
+            ..Config::default()
+        };
+        let seg = chosen.validate().unwrap().segmentation.unwrap();
         assert_eq!(
             (
                 seg.start_steps,

@@ -185,7 +185,7 @@ fn publishes_rate_limited_while_recording_always_at_the_end_never_idle() {
 
 #[test]
 fn segments_by_motion_until_the_gate_is_used() {
-    let mut d = Driver::new(settings(|_| {}));
+    let mut d = Driver::new(settings(|c| c.segmentation_enabled = true));
     assert!(d.session.auto_segmentation());
     // Rest 2 s, reach from A to B (2 s), rest 2 s: one demonstration.
     let reach = |t: f64| motion((t - 1.0).clamp(0.0, 3.0));
