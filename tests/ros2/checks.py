@@ -326,7 +326,7 @@ def check_param_list_get_describe():
     got = ros2("param", "get", "/operator_node", "joints").strip()
     assert got.startswith("String values are: ") and "left_w2" in got, got
     got = ros2("param", "get", "/operator_node", "segmentation.enabled").strip()
-    assert got == "Boolean value is: True", got
+    assert got == "Boolean value is: False", got  # motion segmentation: chosen, off by default
     d = ros2("param", "describe", "/operator_node", "model_publish_rate", "lambda")
     blocks = d.split("Parameter name:")[1:]
     assert "Read only: true" not in blocks[0] and "Type: double" in blocks[0], d
@@ -516,6 +516,7 @@ class Peer:
 
     def close(self):
         self.executor.shutdown()
+        self.thread.join(timeout=5)
         self.node.destroy_node()
         self.rclpy.try_shutdown()
 
@@ -787,7 +788,11 @@ def main():
     finally:
         peer.close()
     ok = tier.summary(time.monotonic() - t0)
-    sys.exit(0 if ok else 1)
+    # Straight out: a daemon thread still inside rclpy at interpreter teardown can
+    # make the C++ runtime abort ("terminate called without an active exception").
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0 if ok else 1)
 
 
 if __name__ == "__main__":
