@@ -8,9 +8,9 @@
 //! Here every sample is first labelled by what the arm is doing, from its own
 //! speed, and is only ever assigned to a state of the same [`StateKind`]:
 //!
-//! - [`StateKind::Start`]: at rest before the demonstration's first motion;
-//! - [`StateKind::Motion`]: moving;
-//! - [`StateKind::Rest`]: at rest after some motion (a pause, the goal).
+//! - start ([`StateKind::Start`]), at rest before the demonstration's first motion;
+//! - motion ([`StateKind::Motion`]), moving;
+//! - rest ([`StateKind::Rest`]), at rest after some motion (a pause, the goal).
 //!
 //! A rest state's mean is then the mean of the poses the arm rested in, not a blend
 //! with the approach, and rests get their own, finer threshold `λ_rest` (the goal is

@@ -43,6 +43,8 @@ pub async fn serve(
     params: &RemoteParams,
     settings: Settings,
     domain_id: u16,
+    mut param_changes: tokio::sync::mpsc::UnboundedReceiver<rosnode::services::Applied>,
+    triggers: &rosnode::services::Triggers,
 ) -> Result<()> {
     let command_pub: Publisher<JointCommand> = publisher(
         node,
@@ -86,6 +88,7 @@ pub async fn serve(
     let mut model_batches = decode_models_off_the_loop(models)?;
     let mut goal_stream = pin!(goals.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
+    let mut calls = pin!(triggers.calls());
     // A model being prepared off the loop (a newer one supersedes it).
     let mut preparing: Option<Preparation> = None;
 
@@ -258,6 +261,17 @@ pub async fn serve(
                     if let Some(n) = warnings.allow("goal_decode", now()) {
                         warn!(held_back = n, "goal not decoded: {e}");
                     }
+                }
+            },
+            Some(call) = calls.next() => {
+                let name = triggers.name(&call).to_string();
+                let (ok, message) = crate::ros_services::handle(&name, &mut controller, now());
+                triggers.answer(call, ok, message);
+            },
+            Some(applied) = param_changes.recv() => {
+                match crate::ros_services::validate(&applied.parameters) {
+                    Ok(new) => controller.apply_dynamic(&new),
+                    Err(e) => warn!("a parameter change passed validation once but not now: {e}"),
                 }
             },
             _ = tokio::time::sleep_until(deadline.into()) => {}
