@@ -106,8 +106,13 @@ pub async fn serve(
         if t >= controller.next_tick() {
             let late = t - controller.next_tick();
             stats.max_tick_late = stats.max_tick_late.max(late);
-            if late > controller.settings().period {
+            let period = controller.settings().period;
+            if late > period {
                 stats.late_ticks += 1;
+            }
+            // A tick a period or two late is the scheduler on a busy machine
+            // (counted, logged at exit); five periods is worth a warning.
+            if late > 5 * period {
                 if let Some(n) = warnings.allow("late_tick", t) {
                     warn!(
                         held_back = n,

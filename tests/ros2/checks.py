@@ -31,7 +31,25 @@ TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
 BIN = TARGET / "debug"
 LEFT = [f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
 RIGHT = [f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
-LAMBDA, GAMMA, DT_NS = 0.04, 1e-4, 10_000_000  # config/operator_node.yaml
+DT_NS = 10_000_000  # config/operator_node.yaml
+
+
+def learner_args():
+    """The learner parameters of config/operator_node.yaml as `hsmm learn` flags."""
+    with open(REPO / "config" / "operator_node.yaml", encoding="utf-8") as f:
+        p = yaml.safe_load(f)["operator_node"]["ros__parameters"]
+    args = ["--lambda", str(p["lambda"]), "--gamma", str(p["gamma"])]
+    rest = p["rest"]
+    if rest["enabled"]:
+        args += ["--rest-lambda", str(rest["lambda"]),
+                 "--rest-enter-speed", str(rest["enter_speed"]),
+                 "--rest-leave-speed", str(rest["leave_speed"]),
+                 "--rest-time-constant", str(rest["time_constant"])]
+    return args
+
+
+LAMBDA = yaml.safe_load((REPO / "config" / "operator_node.yaml").read_text())[
+    "operator_node"]["ros__parameters"]["lambda"]
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 # ------------------------------------------------------------------ the harness
@@ -161,8 +179,7 @@ def hsmm_learn(demos, work):
     path.write_text(json.dumps({"dt": DT_NS / 1e9, "dimension_names": LEFT,
                                 "demonstrations": [[list(map(float, q)) for q in d]
                                                    for d in demos]}))
-    out = subprocess.run([str(BIN / "hsmm"), "learn", "--demos", str(path), "--lambda",
-                          str(LAMBDA), "--gamma", str(GAMMA)],
+    out = subprocess.run([str(BIN / "hsmm"), "learn", "--demos", str(path), *learner_args()],
                          check=True, capture_output=True, text=True)
     return json.loads(out.stdout)
 
@@ -261,9 +278,13 @@ def check_node_info():
     info = ros2("node", "info", "/remote_node")
     for want in ["/robot/limb/right/joint_command: baxter_core_msgs/msg/JointCommand",
                  "/remote/status: hsmm_msgs/msg/RemoteStatus",
-                 "/hsmm/model: hsmm_msgs/msg/HsmmModel",
                  "/remote_node/get_parameters: rcl_interfaces/srv/GetParameters"]:
         assert want in info, f"ros2 node info /remote_node has no {want!r}:\n{info}"
+    # The model subscription lives on a node of its own (a DDS participant whose
+    # event loop may reassemble a multi-megabyte model without delaying control).
+    info = ros2("node", "info", "/remote_node_models")
+    assert "/hsmm/model: hsmm_msgs/msg/HsmmModel" in info, \
+        f"ros2 node info /remote_node_models has no /hsmm/model:\n{info}"
 
 
 def check_topic_info():
@@ -322,7 +343,7 @@ def check_param_list_get_describe():
         assert want in names, f"ros2 param list /operator_node has no {want}: {names}"
     assert "heartbeat_timeout" in ros2("param", "list", "/remote_node").split()
     got = ros2("param", "get", "/operator_node", "lambda").strip()
-    assert got == "Double value is: 0.04", got
+    assert got == f"Double value is: {LAMBDA}", got
     got = ros2("param", "get", "/operator_node", "joints").strip()
     assert got.startswith("String values are: ") and "left_w2" in got, got
     got = ros2("param", "get", "/operator_node", "segmentation.enabled").strip()
@@ -345,7 +366,7 @@ def check_param_set():
     assert param_get("/operator_node", "model_publish_rate") == "Double value is: 5.0"
     out = param_set("/operator_node", "lambda", "0.1")
     assert out.startswith("Setting parameter failed") and "read-only" in out, out
-    assert param_get("/operator_node", "lambda") == "Double value is: 0.04"
+    assert param_get("/operator_node", "lambda") == f"Double value is: {LAMBDA}"
     out = param_set("/operator_node", "model_publish_rate", "-1.0")
     assert out.startswith("Setting parameter failed") and "model_publish_rate" in out, out
     assert param_get("/operator_node", "model_publish_rate") == "Double value is: 5.0"
@@ -379,12 +400,12 @@ def check_param_dump_round_trip(work, procs):
 def check_param_order(work):
     """--params-file and -p in command-line order, the later winning (as rcl)."""
     f = Path(work) / "lambda.yaml"
-    f.write_text("operator_node:\n  ros__parameters:\n    lambda: 0.2\n")
+    f.write_text("operator_node:\n  ros__parameters:\n    lambda: 0.25\n")
     def printed(*ros_args):
         out = subprocess.run([BIN / "operator_node", "--print-parameters", "--ros-args",
                               *map(str, ros_args)], capture_output=True, text=True, check=True)
         return yaml.safe_load(out.stdout)["operator_node"]["ros__parameters"]["lambda"]
-    assert printed("-p", "lambda:=0.3", "--params-file", f) == 0.2
+    assert printed("-p", "lambda:=0.3", "--params-file", f) == 0.25
     assert printed("--params-file", f, "-p", "lambda:=0.3") == 0.3
 
 
@@ -747,7 +768,10 @@ def main():
     demos = hotstab.generate(seed=3, per_receptacle=1)
 
     peer = Peer()
-    op = operator(work, "--fresh", "--seed", "7")
+    # No arm publishes joint states in this part, so the operator's heartbeat
+    # would be withheld (heartbeat_input_timeout); 0 keeps it beating regardless.
+    op = operator(work, "--fresh", "--seed", "7", "--ros-args", "-p",
+                  "heartbeat_input_timeout:=0.0")
     nodes = {"operator": op, "remote": remote(work)}
     try:
         tier.check("nodes start and appear in ros2 node list", wait_nodes,

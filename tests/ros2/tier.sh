@@ -15,12 +15,12 @@ if [ -z "${ROS_DISTRO:-}" ]; then
     prefix=/opt/ros/jazzy
     if [ ! -f "$prefix/setup.bash" ]; then
         bundle="$repo/../shared/ros2/install.sh"
-        if [ ! -x "$bundle" ]; then
+        if [ ! -f "$bundle" ]; then
             echo "ros2 tier: no ROS 2 sourced and no $bundle to install one" >&2
             exit 1
         fi
         echo "ros2 tier: installing ROS 2 from $bundle" >&2
-        "$bundle" "$prefix" >/dev/null
+        bash "$bundle" "$prefix" >/dev/null
     fi
     export HSMM_ROS2_SETUP="$prefix/setup.bash"
 fi
