@@ -25,9 +25,10 @@ pub fn ros_default() -> QosProfile {
 /// A "latched" topic (`/hsmm/model`): reliable, transient-local, keep-last 1, on
 /// both writer and reader. A reader that joins late gets the last sample.
 ///
-/// Readers should keep depth 1 (or take the highest revision): RustDDS writers were
-/// seen to hand a late reader of depth 10 every unacknowledged sample, not the
-/// last one.
+/// Released RustDDS 0.15.1 writers handed a late reader every unacknowledged
+/// sample, not the last one; the workspace's patched copy keeps only the newest
+/// `depth` samples of a durable writer (`vendor/PATCHES.md`). Readers still take
+/// the highest revision, for writers of other DDS stacks.
 pub fn latched() -> QosProfile {
     QosProfile::subscription_default()
         .reliability_reliable(WhenFull::DEFAULT)
