@@ -26,6 +26,12 @@ remote_node:
     resume_delay: 0.5
     resume_policy: teleop
 
+    # Teleop: a command older than this (s) is stale - the arm comes to rest on
+    # its pose within the limits, never extrapolating its velocity (10 periods
+    # of the operator's 100 Hz; a gap of that size on a link with 20 ms jitter
+    # and 1 % loss needs 8 losses in a row).
+    command_timeout: 0.1
+
     # Feedback: joint states older than this (s) are not fresh - no motion;
     # an arm farther than this (rad, any joint) from the reference restarts it.
     feedback_max_age: 0.2

@@ -83,6 +83,9 @@ pub struct RemoteParams {
     pub resume_policy: ResumePolicy,
     /// Seconds of steady heartbeat before leaving autonomous or hold for teleop.
     pub resume_delay: f64,
+    /// A teleop command older than this (seconds) is stale: the arm comes to
+    /// rest on its pose, its velocity is not extrapolated.
+    pub command_timeout: f64,
     /// Joint states older than this (seconds) are not fresh: no motion.
     pub feedback_max_age: f64,
     /// If the arm is farther than this (rad, any joint) from the reference, the
@@ -185,6 +188,7 @@ impl Default for RemoteParams {
             heartbeat_timeout: 0.5,
             resume_policy: ResumePolicy::Teleop,
             resume_delay: 0.5,
+            command_timeout: 0.1,
             feedback_max_age: 0.2,
             max_tracking_error: 0.3,
             status_rate: 10.0,
@@ -282,6 +286,8 @@ pub struct Settings {
     pub heartbeat_timeout: Nanos,
     pub resume_policy: ResumePolicy,
     pub resume_delay: Nanos,
+    /// Stale-command age, ns.
+    pub command_timeout: Nanos,
     pub feedback_max_age: Nanos,
     pub max_tracking_error: f64,
     /// Status period, ns.
@@ -374,6 +380,7 @@ impl RemoteParams {
         let status_rate = positive("status_rate", self.status_rate)?;
         let heartbeat_timeout = positive("heartbeat_timeout", self.heartbeat_timeout)?;
         let feedback_max_age = positive("feedback_max_age", self.feedback_max_age)?;
+        let command_timeout = positive("command_timeout", self.command_timeout)?;
         let goal = match self.goal {
             -1 => None,
             g if g >= 0 => Some(g as usize),
@@ -480,6 +487,7 @@ impl RemoteParams {
             heartbeat_timeout: secs_to_nanos(heartbeat_timeout),
             resume_policy: self.resume_policy,
             resume_delay: secs_to_nanos(non_negative("resume_delay", self.resume_delay)?),
+            command_timeout: secs_to_nanos(command_timeout),
             feedback_max_age: secs_to_nanos(feedback_max_age),
             max_tracking_error: positive("max_tracking_error", self.max_tracking_error)?,
             status_period: secs_to_nanos(1.0 / status_rate),

@@ -92,6 +92,8 @@ struct TeleopTarget {
     at: Nanos,
     x: DVector<f64>,
     v: DVector<f64>,
+    /// The command carried velocities (else `v` is zero, not a measurement).
+    has_velocity: bool,
 }
 
 /// The remote node's logic (module docs).
@@ -153,8 +155,12 @@ impl RemoteController {
 
     /// The parameters that may change while the node runs (`ros2 param set`);
     /// every other one needs a restart.
-    pub const DYNAMIC_PARAMETERS: &'static [&'static str] =
-        &["heartbeat_timeout", "resume_delay", "resume_policy"];
+    pub const DYNAMIC_PARAMETERS: &'static [&'static str] = &[
+        "heartbeat_timeout",
+        "resume_delay",
+        "resume_policy",
+        "command_timeout",
+    ];
 
     /// Takes the [`DYNAMIC_PARAMETERS`](Self::DYNAMIC_PARAMETERS) of `new` (already
     /// validated); the rest of `new` is ignored.
@@ -162,6 +168,7 @@ impl RemoteController {
         self.settings.heartbeat_timeout = new.heartbeat_timeout;
         self.settings.resume_delay = new.resume_delay;
         self.settings.resume_policy = new.resume_policy;
+        self.settings.command_timeout = new.command_timeout;
     }
 
     /// `~/hold`: hold position whatever the link does, from the next tick, until
@@ -283,16 +290,18 @@ impl RemoteController {
     ) -> Result<(), InputError> {
         let names = &self.settings.operator_joint_names;
         let q = pick(names, &msg.name, &msg.position, "position")?;
-        let v = if msg.velocity.is_empty() {
-            DVector::zeros(q.len())
-        } else {
+        let has_velocity = !msg.velocity.is_empty();
+        let v = if has_velocity {
             pick(names, &msg.name, &msg.velocity, "velocity")?
+        } else {
+            DVector::zeros(q.len())
         };
         let map = &self.settings.map;
         self.teleop_target = Some(TeleopTarget {
             at: now,
             x: DVector::from_vec(map.apply_point(q.as_slice())),
             v: DVector::from_vec(map.apply_velocity(v.as_slice())),
+            has_velocity,
         });
         Ok(())
     }
@@ -521,7 +530,7 @@ impl RemoteController {
             self.make_plan(now);
         }
         for _ in 0..periods {
-            reference = self.step(reference, t);
+            reference = self.step(now, reference, t);
         }
         if self.mode == Mode::Autonomous
             && self
@@ -545,17 +554,34 @@ impl RemoteController {
     }
 
     /// One control period of the current mode's controller.
-    fn step(&mut self, reference: Reference, t: f64) -> Reference {
+    fn step(&mut self, now: Nanos, reference: Reference, t: f64) -> Reference {
         let limits = &self.settings.limits;
         match self.mode {
             Mode::Waiting | Mode::Hold => limits.brake(&reference, t),
             Mode::Teleop => match &self.teleop_target {
                 Some(target) if target.at >= self.streak_start => {
+                    // A command older than `command_timeout` is stale: its pose is
+                    // the last one known, its velocity is not extrapolated — the
+                    // reference comes to rest on that pose within the limits.
+                    let stale = now.saturating_sub(target.at) > self.settings.command_timeout;
+                    let zero;
+                    let target_v = if stale {
+                        zero = DVector::zeros(target.v.len());
+                        &zero
+                    } else {
+                        &target.v
+                    };
                     // Eq. (3): u = K^P(μ^x − x) + K^V(μ^ẋ − ẋ).
                     let g = &self.teleop_gains;
                     let u = &g.stiffness * (&target.x - &reference.x)
-                        + &g.damping * (&target.v - &reference.v);
-                    limits.step(&reference, &u, t)
+                        + &g.damping * (target_v - &reference.v);
+                    if stale || target.has_velocity {
+                        // The target's motion is known (given, or at rest): never
+                        // arrive faster than braking can stop on it (anti-windup).
+                        limits.step_toward(&reference, &u, &target.x, target_v, t)
+                    } else {
+                        limits.step(&reference, &u, t)
+                    }
                 }
                 _ => limits.brake(&reference, t),
             },

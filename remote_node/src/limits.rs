@@ -151,6 +151,48 @@ impl Limits {
         Reference { x: x1, v: v1 }
     }
 
+    /// One period towards a target moving at `target_v` from `target_x`, under
+    /// `u`, that cannot overshoot where the target stops: on every joint the
+    /// speed towards the target is capped so that braking at `a_max` still stops
+    /// in front of the target's own earliest stop (the target braking at
+    /// `a_max` too): `ẋ'² ≤ 2·a_max·(|x* − x'| ± ẋ*²/(2·a_max))`, the limit rule
+    /// of [`step`](Self::step) with that point as the limit. This is the
+    /// anti-windup of stiff tracking under the acceleration limit: after a gap in
+    /// the targets (a late or lost command) the error is large, `u` saturates,
+    /// and without the cap the reference arrives too fast to stop.
+    pub fn step_toward(
+        &self,
+        r: &Reference,
+        u: &DVector<f64>,
+        target_x: &DVector<f64>,
+        target_v: &DVector<f64>,
+        t: f64,
+    ) -> Reference {
+        let capped = DVector::from_iterator(
+            r.x.len(),
+            (0..r.x.len()).map(|i| {
+                let (x, v, a) = (r.x[i], r.v[i], self.acceleration[i]);
+                if !u[i].is_finite() || !target_x[i].is_finite() || !target_v[i].is_finite() {
+                    return 0.0;
+                }
+                let mut w = v + u[i].clamp(-a, a) * t;
+                let e = target_x[i] - x;
+                let sign = if e >= 0.0 { 1.0 } else { -1.0 };
+                // Along the direction of the target: its earliest stop is
+                // `|e| + s*·|s*|/(2a)` ahead (behind us if it comes back).
+                let s_star = target_v[i] * sign;
+                let stop = (e.abs() + s_star * s_star.abs() / (2.0 * a)).max(0.0);
+                let cap = stopping_speed(a, t, stop, v * sign);
+                if w * sign > cap {
+                    // Never brake harder than a_max to honour the cap.
+                    w = (sign * cap).clamp(v - a * t, v + a * t);
+                }
+                (w - v) / t
+            }),
+        );
+        self.step(r, &capped, t)
+    }
+
     /// `r` moved to `x` (clamped into the limits), its velocity reduced to what
     /// can still stop in front of a limit at `a_max` (`ẋ² ≤ 2·a_max·d`). The one
     /// place a velocity can change by more than `a_max·T`: the arm was not where

@@ -31,6 +31,9 @@ fn describe(name: &str) -> String {
         "heartbeat_timeout" => "seconds without a heartbeat before the link counts as lost",
         "resume_delay" => "seconds of steady heartbeat before teleop resumes after a loss",
         "resume_policy" => "teleop (switch back at once) or finish (complete the motion first)",
+        "command_timeout" => {
+            "seconds after which a teleop command is stale: the arm comes to rest on its pose"
+        }
         _ => "see config/remote_node.yaml",
     }
     .to_string()
