@@ -425,6 +425,26 @@ impl<'c> ForwardFilter<'c> {
         best
     }
 
+    /// The most probable state now, keeping `current` on a near-tie: `current`
+    /// stays unless another state is more probable by more than `NEAR_TIE`
+    /// (relative). Two states that are equally probable in exact arithmetic
+    /// (end states of equally likely branches, once the mass has settled) then do
+    /// not swap back and forth as rounding decides.
+    pub fn most_likely_state_from(&self, current: Option<usize>) -> usize {
+        let best = self.most_likely_state();
+        match current {
+            Some(c) if c < self.chain.k && c != best => {
+                let (oc, ob) = (self.occupancy(c), self.occupancy(best));
+                if oc >= ob * (1.0 - NEAR_TIE) {
+                    c
+                } else {
+                    best
+                }
+            }
+            _ => best,
+        }
+    }
+
     /// Weighs the current step by the observation log-likelihoods
     /// `log N(ξ_t | μ_i, Σ_i)` and renormalises. Fails, changing nothing, when the
     /// observation has zero probability under every state the table allows.
@@ -524,6 +544,11 @@ pub struct Situation {
     /// was impossible under the model's dynamics and the filter restarted there.
     pub restarted_at: usize,
 }
+
+/// Relative difference of probability below which two states count as tied
+/// ([`ForwardFilter::most_likely_state_from`]): far above rounding (~1e-16), far
+/// below any difference evidence makes.
+pub const NEAR_TIE: f64 = 1e-9;
 
 pub(crate) fn argmax(v: &[f64]) -> usize {
     let mut best = 0;

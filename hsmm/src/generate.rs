@@ -164,7 +164,7 @@ impl Generator {
             if t > 0 {
                 filter.advance();
             }
-            states.push(filter.most_likely_state());
+            states.push(filter.most_likely_state_from(states.last().copied()));
         }
         Ok(states)
     }

@@ -305,3 +305,22 @@ proptest! {
         }
     }
 }
+
+/// A model whose end states are equally likely (the reach-and-turn skill of
+/// `tests/world/reachturn.py`, seed 1, four goals, three demonstrations each,
+/// `hsmm learn --lambda 0.3 --gamma 1e-4`: 13 states). Once the mass has
+/// settled their probabilities are equal up to rounding, and the deterministic
+/// sequence used to swap between two of them 20 times as rounding decided
+/// (issue 12): a near-tie keeps the current choice.
+#[test]
+fn deterministic_generation_does_not_flicker_on_near_ties() {
+    let model = hsmm::Model::from_json(include_str!("data/reachturn_equal_goals.json")).unwrap();
+    let g = Generator::new(&model, DurationSettings::default()).unwrap();
+    let states = g.deterministic(&Start::Initial, 3000, None).unwrap();
+    let r = runs(&states);
+    // Every state is entered once: no state comes back after another.
+    let mut seen = std::collections::BTreeSet::new();
+    for (s, _) in &r {
+        assert!(seen.insert(*s), "state {s} entered twice: {r:?}");
+    }
+}
