@@ -72,6 +72,25 @@ impl Generator {
     /// impossible under the model's dynamics given the ones before it, the
     /// estimate restarts at that sample (see [`Situation::restarted_at`]).
     pub fn situation<S: AsRef<[f64]>>(&self, window: &[S]) -> Result<Situation, GenerateError> {
+        self.situation_tempered(window, 1.0)
+    }
+
+    /// [`situation`](Self::situation) with every observation's log-likelihood
+    /// weighed by `weight` in `(0, 1]` (a tempered likelihood, `N(ξ | μ, Σ)^w`):
+    /// consecutive samples of one motion are far from independent, so counting
+    /// each as a full observation makes the posterior overconfident; `w` is the
+    /// evidence one sample carries. `weight = 1` is eq. (1) exactly.
+    pub fn situation_tempered<S: AsRef<[f64]>>(
+        &self,
+        window: &[S],
+        weight: f64,
+    ) -> Result<Situation, GenerateError> {
+        if !(weight > 0.0 && weight <= 1.0) {
+            return Err(GenerateError::BadObservation {
+                index: 0,
+                reason: format!("evidence weight {weight}: use a number in (0, 1]"),
+            });
+        }
         if window.is_empty() {
             return Err(GenerateError::NoObservations);
         }
@@ -94,6 +113,9 @@ impl Generator {
                 });
             }
             self.emissions.log_likelihoods(x, &mut log_lik);
+            if weight != 1.0 {
+                log_lik.iter_mut().for_each(|l| *l *= weight);
+            }
             if index > 0 {
                 filter.advance();
             }

@@ -85,8 +85,12 @@ pub struct RemoteStatus {
     pub goal_state: i32,
     /// Probability of `goal_state`.
     pub goal_probability: f64,
-    /// Whether the goal was set explicitly (on `/remote/goal`) rather than inferred.
+    /// Whether the goal was set explicitly (on `/remote/goal`) or by the
+    /// operator's intent rather than inferred.
     pub goal_explicit: bool,
+    /// Why the node is in its mode: where an autonomous goal comes from, or why
+    /// it holds (e.g. waiting at a branch point because the goal is uncertain).
+    pub reason: String,
 }
 ros_message!(RemoteStatus, "hsmm_msgs", "RemoteStatus");
 

@@ -45,7 +45,7 @@ pub use context::{
 };
 pub use convert::{model_to_message, ConvertError};
 pub use hsmm_msgs::{HsmmModel, RemoteStatus};
-pub use link_check::{check_stamp, HeartbeatFrame, StampError};
+pub use link_check::{check_stamp, HeartbeatFrame, Intent, StampError};
 pub use message::RosMessage;
 pub use sensor_msgs::JointState;
 pub use std_msgs::{Bool, Header, Int32};

@@ -10,36 +10,102 @@
 //! std_msgs/msg/Header "{frame_id: me}"`): `"me"` is session `me` with no model
 //! id (then the remote does not restrict the model id), `""` the anonymous
 //! session.
+//!
+//! The operator's intent rides in the session part (issue 12):
+//! `"<session>/<revision>,<state>,<probability>;<model_id>"` — the end state of
+//! model revision `<revision>` the operator is heading for, with its
+//! probability (1 when the operator's console declared it). So the heartbeat
+//! stays one small message at its rate, and the newest intent arrives with
+//! every beat. A session id therefore holds no `/` either.
 
 use crate::builtin_interfaces::Time;
 
 /// The operator's identity as its heartbeat carries it.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct HeartbeatFrame<'a> {
     /// The session id, chosen at operator start.
     pub session: &'a str,
     /// The model id the operator learns under, if the heartbeat names one.
     pub model_id: Option<&'a str>,
+    /// The operator's intent, if the heartbeat carries one; `Err` with the
+    /// reason when it carries one that does not parse.
+    pub intent: Option<Result<Intent, String>>,
+}
+
+/// The end state the operator is heading for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intent {
+    /// The model revision `state` is an end state of.
+    pub revision: u64,
+    /// The end state.
+    pub state: u32,
+    /// Its probability, in `[0, 1]` (1: declared by the operator).
+    pub probability: f64,
+}
+
+impl Intent {
+    /// `"<revision>,<state>,<probability>"`.
+    pub fn format(&self) -> String {
+        format!("{},{},{}", self.revision, self.state, self.probability)
+    }
+
+    /// The inverse of [`format`](Self::format), checked.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let mut parts = s.split(',');
+        let (Some(r), Some(g), Some(p), None) =
+            (parts.next(), parts.next(), parts.next(), parts.next())
+        else {
+            return Err("intent is not <revision>,<state>,<probability>".into());
+        };
+        let revision = r
+            .parse()
+            .map_err(|_| "intent revision is not a u64".to_string())?;
+        let state = g
+            .parse()
+            .map_err(|_| "intent state is not a u32".to_string())?;
+        let probability: f64 = p
+            .parse()
+            .map_err(|_| "intent probability is not a number".to_string())?;
+        if !(0.0..=1.0).contains(&probability) {
+            return Err("intent probability is not in [0, 1]".into());
+        }
+        Ok(Self {
+            revision,
+            state,
+            probability,
+        })
+    }
 }
 
 impl<'a> HeartbeatFrame<'a> {
-    /// Splits a `frame_id` at its first `;`.
+    /// Splits a `frame_id` at its first `;`, and the session part at its first `/`.
     pub fn parse(frame_id: &'a str) -> Self {
-        match frame_id.split_once(';') {
-            Some((session, model_id)) => Self {
-                session,
-                model_id: Some(model_id),
-            },
-            None => Self {
-                session: frame_id,
-                model_id: None,
-            },
+        let (head, model_id) = match frame_id.split_once(';') {
+            Some((head, model_id)) => (head, Some(model_id)),
+            None => (frame_id, None),
+        };
+        let (session, intent) = match head.split_once('/') {
+            Some((session, intent)) => (session, Some(Intent::parse(intent))),
+            None => (head, None),
+        };
+        Self {
+            session,
+            model_id,
+            intent,
         }
     }
 
     /// The `frame_id` of an operator heartbeat.
     pub fn format(session: &str, model_id: &str) -> String {
         format!("{session};{model_id}")
+    }
+
+    /// The `frame_id` of an operator heartbeat with its intent.
+    pub fn format_with(session: &str, model_id: &str, intent: Option<&Intent>) -> String {
+        match intent {
+            Some(i) => format!("{session}/{};{model_id}", i.format()),
+            None => Self::format(session, model_id),
+        }
     }
 }
 
@@ -89,6 +155,30 @@ pub fn check_stamp(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn intents_round_trip_and_bad_ones_are_named() {
+        let i = Intent {
+            revision: 7,
+            state: 12,
+            probability: 0.75,
+        };
+        let f = HeartbeatFrame::format_with("0a1b", "m;x", Some(&i));
+        let p = HeartbeatFrame::parse(&f);
+        assert_eq!((p.session, p.model_id), ("0a1b", Some("m;x")));
+        assert_eq!(p.intent, Some(Ok(i)));
+        assert_eq!(HeartbeatFrame::parse("0a1b;m").intent, None);
+        for bad in [
+            "0a1b/7,12;m",
+            "0a1b/7,12,1.5;m",
+            "0a1b/x,1,1;m",
+            "0a1b/7,-1,1;m",
+        ] {
+            let p = HeartbeatFrame::parse(bad);
+            assert_eq!(p.session, "0a1b");
+            assert!(matches!(p.intent, Some(Err(_))), "{bad}");
+        }
+    }
 
     #[test]
     fn frames_round_trip_and_hand_written_ones_parse() {

@@ -25,5 +25,9 @@ pub const DEMONSTRATION: &str = "/operator/demonstration";
 /// `std_msgs/Int32`, user → remote: the end state to reach, −1 = infer
 /// ([`crate::qos::ros_default`]).
 pub const GOAL: &str = "/remote/goal";
+/// `std_msgs/Int32`, user → operator: the end state the operator is heading for,
+/// −1 = none; sent to the remote as the intent in every heartbeat
+/// ([`crate::qos::ros_default`]).
+pub const OPERATOR_GOAL: &str = "/operator/goal";
 /// `hsmm_msgs/RemoteStatus`, remote → anyone ([`crate::qos::ros_default`]).
 pub const REMOTE_STATUS: &str = "/remote/status";

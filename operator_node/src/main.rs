@@ -26,7 +26,7 @@ use clap::Parser;
 use futures::StreamExt;
 use hsmm::Model;
 use msgs::qos;
-use msgs::{Bool, Header, HsmmModel, JointState, JointTrajectory, Time};
+use msgs::{Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, Time};
 use operator_node::persist::{self, Decision, PublishGate, SaveDone, Saver};
 use operator_node::{trajectory, Config, OperatorSession, Output, Settings, Start};
 use rand::SeedableRng;
@@ -283,6 +283,7 @@ async fn serve(
     // Reliable + volatile matches both Humble's (transient-local) and Jazzy's
     // (volatile) `ros2 topic pub`.
     let demos = subscription::<JointTrajectory>(node, &topics.demonstration, qos::ros_default())?;
+    let goals = subscription::<Int32>(node, &topics.goal, qos::ros_default())?;
 
     let origin = Instant::now();
     let started_wall = Time::now().to_nanos();
@@ -294,7 +295,6 @@ async fn serve(
         Start::Resume(model) => model.model_id.clone(),
     };
     let session_id = operator_node::new_model_id(&mut rand::rng());
-    let heartbeat_frame = msgs::HeartbeatFrame::format(&session_id[..16], &model_id);
     info!(session = &session_id[..16], model_id = %rosnode::escape(&model_id), "operator session");
     let mut session = OperatorSession::new(settings, start, now())?;
     info!(
@@ -307,6 +307,7 @@ async fn serve(
     let mut states = pin!(states.async_stream());
     let mut recording = pin!(recording.async_stream());
     let mut demos = pin!(demos.async_stream());
+    let mut goals = pin!(goals.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
     let (saved_tx, mut saved) = tokio::sync::mpsc::unbounded_channel::<SaveDone>();
     let saver = Saver::spawn(path.to_path_buf(), move |done| {
@@ -325,13 +326,14 @@ async fn serve(
         saver,
         gate: PublishGate::default(),
         models_sent: 0,
-        heartbeat_frame,
+        session_id: session_id[..16].to_string(),
+        model_id: model_id.clone(),
     };
 
     loop {
         let t = now();
         while let Some(out) = session.poll_output(t) {
-            link.handle(out);
+            link.handle(out, session.intent());
         }
         let retry = link
             .pending_model
@@ -374,6 +376,14 @@ async fn serve(
                 }
                 Err(e) => warn!("trajectory not decoded: {e}"),
             },
+            Some(r) = goals.next() => match r {
+                Ok((msg, _)) => match session.handle_goal(msg.data) {
+                    Ok(Some(g)) => info!(goal = g, "operator goal declared: sent as the intent with every heartbeat"),
+                    Ok(None) => info!("operator goal cleared"),
+                    Err(e) => warn!("/operator/goal refused: {e}"),
+                },
+                Err(e) => warn!("goal message not decoded: {e}"),
+            },
             Some(done) = saved.recv() => link.saved(&mut session, done),
             Some(call) = calls.next() => {
                 let name = triggers.name(&call).to_string();
@@ -392,7 +402,7 @@ async fn serve(
     info!("shutting down");
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {
-        link.handle(out);
+        link.handle(out, session.intent());
     }
     // The last save finishes (it is never abandoned), then its model goes out.
     while link.gate.saving() {
@@ -401,7 +411,7 @@ async fn serve(
             None => break,
         }
         while let Some(out) = session.poll_output(now()) {
-            link.handle(out);
+            link.handle(out, session.intent());
         }
     }
     // Give the last model a moment to reach the readers that are matched.
@@ -443,12 +453,13 @@ struct Link {
     /// Model messages handed to DDS (fewer than the session's publications when
     /// a newer revision replaced one still waiting for its save or a send window).
     models_sent: u64,
-    /// `"<session>;<model_id>"` ([`msgs::HeartbeatFrame`]).
-    heartbeat_frame: String,
+    /// The heartbeat's `frame_id` parts ([`msgs::HeartbeatFrame`]).
+    session_id: String,
+    model_id: String,
 }
 
 impl Link {
-    fn handle(&mut self, out: Output) {
+    fn handle(&mut self, out: Output, intent: Option<msgs::Intent>) {
         match out {
             Output::SaveModel(model) => {
                 let ticket = self.saver.request(model);
@@ -461,7 +472,11 @@ impl Link {
             Output::Heartbeat => {
                 let beat = Header {
                     stamp: Time::now(),
-                    frame_id: self.heartbeat_frame.clone(),
+                    frame_id: msgs::HeartbeatFrame::format_with(
+                        &self.session_id,
+                        &self.model_id,
+                        intent.as_ref(),
+                    ),
                 };
                 let r = self.heartbeat_pub.publish(beat);
                 self.lossy(r);

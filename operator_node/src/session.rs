@@ -287,6 +287,8 @@ pub struct OperatorSession {
     warnings: [RateLimit; DropReason::ALL.len()],
     /// When the last joint state was accepted (the heartbeat's input).
     last_input: Option<u64>,
+    /// The end state the operator's console declared (`/operator/goal`).
+    goal: Option<usize>,
     // Scratch for picking.
     positions: Vec<f64>,
     velocities: Vec<f64>,
@@ -344,6 +346,7 @@ impl OperatorSession {
             stats: Stats::default(),
             warnings: Default::default(),
             last_input: None,
+            goal: None,
             positions: Vec::with_capacity(d),
             velocities: Vec::with_capacity(d),
             settings,
@@ -374,6 +377,36 @@ impl OperatorSession {
         s.learned_samples = self.learning.learned_samples;
         s.discarded = self.learning.discarded;
         s
+    }
+
+    /// `/operator/goal`: the end state the operator is heading for (`hsmm
+    /// info` lists the end states); −1 clears it. Refused, changing nothing,
+    /// when it is not an end state of the model now.
+    pub fn handle_goal(&mut self, goal: i32) -> Result<Option<usize>, String> {
+        if goal == -1 {
+            self.goal = None;
+            return Ok(None);
+        }
+        let ends = self.model().map(|m| m.end_states()).unwrap_or_default();
+        match usize::try_from(goal) {
+            Ok(state) if ends.contains(&state) => {
+                self.goal = Some(state);
+                Ok(self.goal)
+            }
+            _ => Err(format!(
+                "goal {goal} is not an end state of the model now (end states: {ends:?}); -1 clears the goal"
+            )),
+        }
+    }
+
+    /// The operator's intent for its heartbeat: the declared goal, for the
+    /// revision published last (the newest the remote can hold), probability 1.
+    pub fn intent(&self) -> Option<msgs::Intent> {
+        Some(msgs::Intent {
+            revision: self.published_revision?,
+            state: u32::try_from(self.goal?).ok()?,
+            probability: 1.0,
+        })
     }
 
     /// The model's revision now.

@@ -58,6 +58,8 @@ pub struct Config {
     pub recording_topic: String,
     #[serde(rename = "topics.demonstration")]
     pub demonstration_topic: String,
+    #[serde(rename = "topics.goal")]
+    pub goal_topic: String,
     #[serde(rename = "topics.model")]
     pub model_topic: String,
     #[serde(rename = "topics.heartbeat")]
@@ -128,6 +130,7 @@ impl Default for Config {
             seed: -1,
             joint_states_topic: msgs::topics::JOINT_STATES.into(),
             recording_topic: msgs::topics::RECORDING.into(),
+            goal_topic: msgs::topics::OPERATOR_GOAL.into(),
             demonstration_topic: msgs::topics::DEMONSTRATION.into(),
             model_topic: msgs::topics::MODEL.into(),
             heartbeat_topic: msgs::topics::HEARTBEAT.into(),
@@ -174,6 +177,7 @@ pub struct Topics {
     pub joint_states: String,
     pub recording: String,
     pub demonstration: String,
+    pub goal: String,
     pub model: String,
     pub heartbeat: String,
     pub teleop_command: String,
@@ -350,6 +354,7 @@ impl Config {
             joint_states: self.joint_states_topic.clone(),
             recording: self.recording_topic.clone(),
             demonstration: self.demonstration_topic.clone(),
+            goal: self.goal_topic.clone(),
             model: self.model_topic.clone(),
             heartbeat: self.heartbeat_topic.clone(),
             teleop_command: self.teleop_topic.clone(),
@@ -358,6 +363,7 @@ impl Config {
             ("topics.joint_states", &topics.joint_states),
             ("topics.recording", &topics.recording),
             ("topics.demonstration", &topics.demonstration),
+            ("topics.goal", &topics.goal),
             ("topics.model", &topics.model),
             ("topics.heartbeat", &topics.heartbeat),
             ("topics.teleop_command", &topics.teleop_command),

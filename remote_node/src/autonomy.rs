@@ -5,8 +5,13 @@
 //! 1. the observation-conditioned forward variable of eq. (1) over a window of the
 //!    arm's own samples, resampled at the model's `dt`, gives
 //!    `P(state, remaining duration | ξ_1..T)` ([`hsmm::Generator::situation`]);
-//! 2. the goal is the explicit one, or the most probable end state given that
-//!    situation ([`hsmm::Generator::situation_goals`]); for an explicit goal the
+//! 2. the goal is the explicit one (`/remote/goal`), the operator's intent (sent
+//!    with its heartbeat), or inferred: the goal posterior
+//!    ([`goal_posterior`]) over the longer `goal_window`, each sample's evidence
+//!    tempered by `goal_evidence_weight`, and committed to only if its
+//!    probability reaches `goal_confidence` ([`GoalRequest`], [`decide`]). Below
+//!    it the plan follows the motion shared by the likely goals to the branch
+//!    point ([`branch_point`]) and waits there ([`Wait`]). For a goal the
 //!    situation is re-estimated on the chain restricted to the states that can
 //!    still reach it ([`situation_toward`]);
 //! 3. the rest of the state sequence `q_1 … q_H` is generated from the situation,
@@ -35,12 +40,79 @@ use crate::time::{secs_to_nanos, Nanos};
 pub struct GoalBelief {
     /// An end state of the model.
     pub state: usize,
-    /// Its probability given the situation (1 for an explicit goal that is the only
-    /// possibility, whatever the estimate says otherwise).
+    /// Its probability: inferred, the goal posterior; from the operator's
+    /// intent, the probability the operator sent; explicit, the posterior the
+    /// arm's motion gives it (for information).
     pub probability: f64,
-    /// Set explicitly (`/remote/goal` or the `goal` parameter), not inferred.
+    /// Not inferred: set explicitly (`/remote/goal`, the `goal` parameter) or
+    /// by the operator's intent.
     pub explicit: bool,
+    /// Where it comes from.
+    pub source: GoalSource,
 }
+
+/// Where a goal comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalSource {
+    /// `/remote/goal` or the `goal` parameter.
+    Request,
+    /// The operator's intent, sent with its heartbeat for this model revision.
+    Intent { revision: u64 },
+    /// Inferred from the arm's own motion.
+    Inferred,
+}
+
+/// What the plan is asked to finish in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GoalRequest {
+    /// An end state set on the remote (`/remote/goal`).
+    Explicit(usize),
+    /// The operator's intent: an end state and the probability it came with.
+    Intent {
+        state: usize,
+        probability: f64,
+        revision: u64,
+    },
+    /// Nothing known: infer it, commit only above `goal_confidence`.
+    Infer,
+}
+
+/// An autonomous motion that does not commit to a goal: the likely goals are
+/// too close in probability, so it goes to where their motions part and waits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Wait {
+    /// The goals that together make `goal_confidence`, most probable first, with
+    /// their probabilities (at most [`MAX_CANDIDATES`]).
+    pub candidates: Vec<(usize, f64)>,
+    /// The state where their motions part, if any state leads to all of them.
+    pub branch: Option<usize>,
+    /// The arm is in their shared motion before `branch`: the plan follows the
+    /// model to it and stops on entering it. Otherwise (already in it, past
+    /// it, or no branch) the arm holds where it is.
+    pub ahead: bool,
+}
+
+impl Wait {
+    /// One line for the status: the candidates and the branch point.
+    pub fn reason(&self, settled: bool) -> String {
+        let goals: Vec<String> = self
+            .candidates
+            .iter()
+            .map(|(g, p)| format!("{g}: {p:.2}"))
+            .collect();
+        let place = match (self.branch, self.ahead, settled) {
+            (Some(b), true, false) => format!("following the shared motion to branch state {b}"),
+            (Some(b), true, true) => format!("waiting at branch state {b}"),
+            (Some(b), false, _) => format!("holding where the arm is, at or past branch state {b}"),
+            (None, _, _) => "no state leads to all of them: holding where the arm is".into(),
+        };
+        format!("goal uncertain ({}): {place}", goals.join(", "))
+    }
+}
+
+/// Most goals a [`Wait`] considers (the work of [`branch_point`] is
+/// `O(MAX_CANDIDATES·K²)`).
+pub const MAX_CANDIDATES: usize = 8;
 
 /// Why no plan could be made.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -82,8 +154,161 @@ pub fn infer_goal(
             state,
             probability,
             explicit: false,
+            source: GoalSource::Inferred,
         }),
     ))
+}
+
+/// `P(the task ends at place g | ξ_1..T)` for every goal place (end states
+/// that are one place, [`crate::model_cache::goal_places`], count as one, named
+/// by their most probable end state), most probable first (lowest index on
+/// ties), normalised: eq. (1)'s forward variable over the window with each
+/// sample's log-likelihood weighed by `weight`
+/// ([`hsmm::Generator::situation_tempered`]), then the absorption
+/// probabilities of the states it is in ([`PreparedModel::situation_goals`]).
+pub fn goal_posterior(
+    model: &PreparedModel,
+    window: &[Vec<f64>],
+    weight: f64,
+) -> Result<Vec<(usize, f64)>, PlanError> {
+    if window.is_empty() {
+        return Err(PlanError::NoSamples);
+    }
+    let situation = model.generator.situation_tempered(window, weight)?;
+    let ends = model.situation_goals(&situation);
+    let total: f64 = ends.iter().map(|(_, p)| p.max(0.0)).sum();
+    let scale = if total > 0.0 && total.is_finite() {
+        1.0 / total
+    } else {
+        1.0
+    };
+    // place -> (probability of the place, its most probable end state, that one's)
+    let mut places: std::collections::BTreeMap<usize, (f64, usize, f64)> = Default::default();
+    for (g, p) in ends {
+        let p = p.max(0.0) * scale;
+        let place = model.goal_place.get(g).copied().unwrap_or(g);
+        let e = places.entry(place).or_insert((0.0, g, f64::NEG_INFINITY));
+        e.0 += p;
+        if p > e.2 {
+            (e.1, e.2) = (g, p);
+        }
+    }
+    let mut goals: Vec<(usize, f64)> = places.into_values().map(|(p, g, _)| (g, p)).collect();
+    goals.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    Ok(goals)
+}
+
+/// The most probable goals that together reach `confidence` (at most
+/// [`MAX_CANDIDATES`]), from a posterior sorted most probable first.
+pub fn credible_goals(posterior: &[(usize, f64)], confidence: f64) -> Vec<(usize, f64)> {
+    let mut out = Vec::new();
+    let mut sum = 0.0;
+    for &(g, p) in posterior.iter().take(MAX_CANDIDATES) {
+        if p <= 0.0 {
+            break;
+        }
+        out.push((g, p));
+        sum += p;
+        if sum >= confidence {
+            break;
+        }
+    }
+    out
+}
+
+/// What the plan heads for, from a request and the goal posterior: a goal, or
+/// a [`Wait`] when an inferred goal is below `confidence`.
+pub fn decide(
+    request: GoalRequest,
+    posterior: &[(usize, f64)],
+    confidence: f64,
+) -> Result<GoalBelief, Vec<(usize, f64)>> {
+    let p_of = |g: usize| posterior.iter().find(|(s, _)| *s == g).map_or(0.0, |x| x.1);
+    match request {
+        GoalRequest::Explicit(g) => Ok(GoalBelief {
+            state: g,
+            probability: p_of(g),
+            explicit: true,
+            source: GoalSource::Request,
+        }),
+        GoalRequest::Intent {
+            state,
+            probability,
+            revision,
+        } => Ok(GoalBelief {
+            state,
+            probability,
+            explicit: true,
+            source: GoalSource::Intent { revision },
+        }),
+        GoalRequest::Infer => match posterior.first() {
+            Some(&(g, p)) if p >= confidence => Ok(GoalBelief {
+                state: g,
+                probability: p,
+                explicit: false,
+                source: GoalSource::Inferred,
+            }),
+            _ => Err(credible_goals(posterior, confidence)),
+        },
+    }
+}
+
+/// Whether the arm is in the motion `goals` share (its most probable state
+/// leads to all of them).
+fn branch_point_is_ahead(model: &PreparedModel, situation: &Situation, goals: &[usize]) -> bool {
+    let chain = model.generator.chain();
+    let m = situation.most_likely_state;
+    m < chain.state_count() && goals.iter().all(|&g| chain.reaching(g)[m])
+}
+
+/// Where the motions towards `goals` part: with the arm in a state that leads
+/// to all of them (the situation's most probable state), the last such state
+/// along the most probable transitions from it; with the arm past that point,
+/// the state leading to all of them and out of their shared part whose mean is
+/// nearest to the arm. `None` if no state leads to all of them.
+pub fn branch_point(
+    model: &PreparedModel,
+    situation: &Situation,
+    goals: &[usize],
+    arm: &[f64],
+) -> Option<usize> {
+    let chain = model.generator.chain();
+    let k = chain.state_count();
+    let reach: Vec<Vec<bool>> = goals.iter().map(|&g| chain.reaching(g)).collect();
+    let shared = |s: usize| reach.iter().all(|r| r[s]);
+    let m = situation.most_likely_state;
+    if m < k && shared(m) {
+        let mut b = m;
+        let mut seen = vec![false; k];
+        seen[b] = true;
+        loop {
+            let next = (0..k)
+                .filter(|&j| j != b && shared(j) && chain.transition(b, j) > 0.0)
+                .max_by(|&i, &j| {
+                    chain
+                        .transition(b, i)
+                        .total_cmp(&chain.transition(b, j))
+                        .then(j.cmp(&i))
+                });
+            match next {
+                Some(j) if !seen[j] => {
+                    seen[j] = true;
+                    b = j;
+                }
+                _ => return Some(b),
+            }
+        }
+    }
+    let distance = |s: usize| {
+        let mu = model.tracker.target(s);
+        mu.iter()
+            .zip(arm)
+            .map(|(m, x)| (m - x) * (m - x))
+            .sum::<f64>()
+    };
+    (0..k)
+        .filter(|&s| shared(s) && (0..k).any(|j| chain.transition(s, j) > 0.0 && !shared(j)))
+        .min_by(|&a, &b| distance(a).total_cmp(&distance(b)).then(a.cmp(&b)))
 }
 
 /// `P(state, remaining | ξ_1..T, the task ends in goal)`: eq. (1)'s
@@ -157,6 +382,7 @@ pub struct Plan {
     /// Index of the first element of the constant tail of `states`.
     final_from: usize,
     goal: Option<GoalBelief>,
+    wait: Option<Wait>,
     /// The model's `dt`, ns.
     dt: Nanos,
     /// Time tracked so far, ns (control ticks × `T`).
@@ -166,39 +392,38 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Plans the rest of the task from a window of the arm's own samples.
+    /// Plans the rest of the task from windows of the arm's own samples (the
+    /// situation window, and the longer goal window, oldest first, one every
+    /// `dt`): towards the requested goal, or the inferred one if it is certain
+    /// enough, or else to the branch point of the likely goals ([`Wait`]).
     pub fn new<R: Rng + ?Sized>(
         model: Arc<PreparedModel>,
         window: &[Vec<f64>],
-        explicit_goal: Option<usize>,
+        goal_window: &[Vec<f64>],
+        request: GoalRequest,
         settings: &Settings,
         rng: &mut R,
     ) -> Result<Plan, PlanError> {
-        let (mut situation, inferred) = infer_goal(&model, window)?;
-        let goal = match explicit_goal {
-            Some(g) if !model.is_end_state(g) => {
-                return Err(PlanError::GoalNotEndState {
-                    goal: g,
-                    end_states: model.model.end_states(),
-                })
-            }
-            Some(g) => {
-                let p = model
-                    .situation_goals(&situation)
-                    .into_iter()
-                    .find(|(s, _)| *s == g)
-                    .map_or(0.0, |(_, p)| p);
-                // Where the arm is on the way to g: the situation estimated on the
-                // chain restricted to the states that can still reach g.
-                situation = situation_toward(&model, window, g)?;
-                Some(GoalBelief {
-                    state: g,
-                    probability: p,
-                    explicit: true,
-                })
-            }
-            None => inferred,
+        if window.is_empty() {
+            return Err(PlanError::NoSamples);
+        }
+        let requested = match request {
+            GoalRequest::Explicit(g) => Some(g),
+            GoalRequest::Intent { state, .. } => Some(state),
+            GoalRequest::Infer => None,
         };
+        if let Some(g) = requested.filter(|&g| !model.is_end_state(g)) {
+            return Err(PlanError::GoalNotEndState {
+                goal: g,
+                end_states: model.model.end_states(),
+            });
+        }
+        let goal_window = if goal_window.is_empty() {
+            window
+        } else {
+            goal_window
+        };
+        let posterior = goal_posterior(&model, goal_window, settings.goal_evidence_weight)?;
         let dt = model.model.dt;
         // Bounded by construction: at most max_plan_steps, and a deterministic
         // plan (a forward-variable step each) at most what fits in max_loop_work.
@@ -209,20 +434,50 @@ impl Plan {
                 .min(settings.loop_steps(model.model.state_count(), d_max))
                 .max(1);
         }
-        let start = Start::Situation(situation);
-        let generator = &model.generator;
-        let generate = |goal: Option<usize>, rng: &mut R| match settings.generation {
-            Generation::Deterministic => generator.deterministic(&start, steps, goal),
-            Generation::Stochastic => generator.stochastic(&start, steps, goal, rng),
-        };
-        let states = match generate(goal.map(|g| g.state), rng) {
-            Ok(states) => states,
-            // An inferred goal has positive probability, so it is reachable; should
-            // rounding say otherwise, generate without it.
-            Err(GenerateError::GoalUnreachable { .. }) if goal.is_some_and(|g| !g.explicit) => {
-                generate(None, rng)?
+        let generate = |situation: Situation, goal: usize, rng: &mut R| {
+            let start = Start::Situation(situation);
+            let generator = &model.generator;
+            match settings.generation {
+                Generation::Deterministic => generator.deterministic(&start, steps, Some(goal)),
+                Generation::Stochastic => generator.stochastic(&start, steps, Some(goal), rng),
             }
-            Err(e) => return Err(e.into()),
+        };
+        let (states, goal, wait) = match decide(request, &posterior, settings.goal_confidence) {
+            Ok(goal) => {
+                // Where the arm is on the way to the goal: the situation estimated
+                // on the chain restricted to the states that can still reach it.
+                let situation = situation_toward(&model, window, goal.state)?;
+                (generate(situation, goal.state, rng)?, Some(goal), None)
+            }
+            Err(candidates) => {
+                let situation = model.generator.situation(window)?;
+                let arm = window.last().expect("not empty");
+                let goals: Vec<usize> = candidates.iter().map(|(g, _)| *g).collect();
+                let branch = branch_point(&model, &situation, &goals, arm);
+                let ahead = branch.is_some_and(|b| b != situation.most_likely_state)
+                    && branch_point_is_ahead(&model, &situation, &goals);
+                let states = match (branch, goals.first()) {
+                    (Some(b), Some(&top)) if ahead => {
+                        // The way to the most likely goal, as far as the branch point.
+                        let toward = situation_toward(&model, window, top)?;
+                        let mut path = generate(toward, top, rng)?;
+                        match path.iter().position(|&s| s == b) {
+                            Some(i) => {
+                                path.truncate(i + 1);
+                                path
+                            }
+                            None => vec![b],
+                        }
+                    }
+                    _ => vec![situation.most_likely_state],
+                };
+                let wait = Wait {
+                    candidates,
+                    branch,
+                    ahead,
+                };
+                (states, None, Some(wait))
+            }
         };
         let last = *states.last().expect("at least one step");
         let final_from = states.iter().rposition(|&s| s != last).map_or(0, |i| i + 1);
@@ -232,9 +487,16 @@ impl Plan {
             states,
             final_from,
             goal,
+            wait,
             elapsed: 0,
             final_since: None,
         })
+    }
+
+    /// Not committed to a goal: going to the branch point of the likely goals
+    /// and waiting there.
+    pub fn wait(&self) -> Option<&Wait> {
+        self.wait.as_ref()
     }
 
     /// The goal the plan heads for.
@@ -284,7 +546,12 @@ impl Plan {
 
     /// Done: in the last state, and the reference at rest on its mean with the arm
     /// there too — or `settle_timeout` spent in the last state.
+    /// A [`Wait`] is done on entering its last state (the branch point), or at
+    /// once when it holds where the arm is.
     pub fn finished(&self, r: &Reference, arm: &DVector<f64>, settings: &Settings) -> bool {
+        if let Some(wait) = &self.wait {
+            return !wait.ahead || self.final_since.is_some();
+        }
         let Some(since) = self.final_since else {
             return false;
         };

@@ -103,6 +103,20 @@ pub struct RemoteParams {
     pub horizon: f64,
     /// Seconds of the arm's own motion the situation is estimated from.
     pub situation_window: f64,
+    /// Seconds of the arm's own motion the goal is inferred from (longer than
+    /// the situation window: the goal needs the evidence of the whole approach).
+    pub goal_window: f64,
+    /// Evidence one sample carries in goal inference, in (0, 1]: the weight of
+    /// its log-likelihood (a tempered likelihood; 1 counts every sample as
+    /// independent, which makes the goal probability overconfident).
+    pub goal_evidence_weight: f64,
+    /// An inferred goal is committed to only if its probability is at least this;
+    /// below it the remote follows the motion shared by the likely goals to the
+    /// branch point and waits there (mode hold, with the reason in the status).
+    pub goal_confidence: f64,
+    /// End states whose means put the tip within this (m) of each other are
+    /// one goal (two demonstrations to one receptacle that ended in two states).
+    pub goal_same_place: f64,
     /// `r` of `R = r·I` (eq. 2), the cost of acceleration.
     pub lqr_r: f64,
     /// `q_v`, the velocity weight of `Q` (eq. 2); 0 for a position-only model.
@@ -197,6 +211,10 @@ impl Default for RemoteParams {
             seed: 0,
             horizon: 60.0,
             situation_window: 0.25,
+            goal_window: 0.25,
+            goal_evidence_weight: 0.02,
+            goal_confidence: 0.99,
+            goal_same_place: 0.01,
             lqr_r: 1.0,
             lqr_qv: 0.0,
             teleop_variance: 1e-4,
@@ -256,6 +274,15 @@ fn positive(key: &'static str, value: f64) -> Result<f64, ConfigError> {
     }
 }
 
+/// A number in `(0, 1]`.
+fn fraction(key: &'static str, value: f64) -> Result<f64, ConfigError> {
+    if value > 0.0 && value <= 1.0 {
+        Ok(value)
+    } else {
+        Err(bad(key, format!("{value} must be a number in (0, 1]")))
+    }
+}
+
 /// A finite number `≥ 0`.
 fn non_negative(key: &'static str, value: f64) -> Result<f64, ConfigError> {
     if value.is_finite() && value >= 0.0 {
@@ -300,6 +327,14 @@ pub struct Settings {
     pub horizon: f64,
     /// Seconds.
     pub situation_window: f64,
+    /// Seconds.
+    pub goal_window: f64,
+    /// In (0, 1].
+    pub goal_evidence_weight: f64,
+    /// In (0, 1].
+    pub goal_confidence: f64,
+    /// Metres.
+    pub goal_same_place: f64,
     pub lqr: LqrSettings,
     pub teleop_variance: f64,
     /// `min_variance` of the duration model; `max_duration` is set per model
@@ -496,6 +531,10 @@ impl RemoteParams {
             seed: self.seed,
             horizon: positive("horizon", self.horizon)?,
             situation_window: positive("situation_window", self.situation_window)?,
+            goal_window: positive("goal_window", self.goal_window)?,
+            goal_evidence_weight: fraction("goal_evidence_weight", self.goal_evidence_weight)?,
+            goal_confidence: fraction("goal_confidence", self.goal_confidence)?,
+            goal_same_place: non_negative("goal_same_place", self.goal_same_place)?,
             lqr,
             teleop_variance: positive("teleop_variance", self.teleop_variance)?,
             min_duration_variance: positive("min_duration_variance", self.min_duration_variance)?,

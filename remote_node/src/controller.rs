@@ -36,7 +36,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
 
-use crate::autonomy::{infer_goal, GoalBelief, Plan, PlanError};
+use crate::autonomy::{goal_posterior, GoalBelief, GoalRequest, GoalSource, Plan, PlanError};
 use crate::config::{CommandMode, ResumePolicy, Settings};
 use crate::feedback::{pick, History, InputError};
 use crate::limits::Reference;
@@ -62,6 +62,8 @@ pub enum Event {
     },
     /// No autonomous motion could be planned: the arm holds.
     PlanFailed { at: Nanos, error: PlanError },
+    /// The operator's intent was not used (foreign, stale, malformed).
+    IntentIgnored { at: Nanos, reason: String },
     /// The arm was too far from the reference; the reference restarted from it.
     Resynced { at: Nanos, error: f64 },
     /// The remote paired with an operator session ([`crate::pairing`]).
@@ -84,6 +86,14 @@ pub enum GoalError {
     /// Not an end state of the model in use.
     #[error("goal {goal} is not an end state of the model in use (end states: {end_states:?})")]
     NotEndState { goal: usize, end_states: Vec<usize> },
+}
+
+/// The operator's intent as the last heartbeat of the paired session carried it.
+#[derive(Debug, Clone)]
+struct HeardIntent {
+    /// The model id the heartbeat named, if any.
+    model_id: Option<String>,
+    intent: msgs::Intent,
 }
 
 /// The operator's command, mapped onto the remote arm.
@@ -120,6 +130,12 @@ pub struct RemoteController {
     next_status: Nanos,
     /// Held by the user (`~/hold`) until `~/release`.
     held: bool,
+    /// The paired operator's intent, from its last heartbeat.
+    intent: Option<HeardIntent>,
+    /// In hold at a branch point, waiting for the goal to become certain.
+    waiting: bool,
+    /// Why the node is in its mode (the status' `reason`).
+    reason: String,
 }
 
 impl RemoteController {
@@ -149,6 +165,9 @@ impl RemoteController {
             next_tick: now,
             next_status: now,
             held: false,
+            intent: None,
+            waiting: false,
+            reason: String::new(),
             settings,
         })
     }
@@ -176,6 +195,7 @@ impl RemoteController {
     pub fn hold(&mut self, now: Nanos) {
         self.held = true;
         self.set_mode(now, Mode::Hold);
+        self.set_reason("held by ~/hold until ~/release");
     }
 
     /// `~/release`: the mode machine runs again from hold (teleop once the link
@@ -229,7 +249,21 @@ impl RemoteController {
     /// alive only if it is from the paired session ([`crate::pairing`]), and may
     /// pair; a foreign one changes nothing.
     pub fn handle_heartbeat_from(&mut self, now: Nanos, frame_id: &str) -> Result<(), Foreign> {
-        match self.pairing.heartbeat(now, frame_id)? {
+        let heard = self.pairing.heartbeat(now, frame_id)?;
+        let frame = msgs::HeartbeatFrame::parse(frame_id);
+        self.intent = match frame.intent {
+            Some(Ok(intent)) => Some(HeardIntent {
+                model_id: frame.model_id.map(str::to_string),
+                intent,
+            }),
+            Some(Err(reason)) => {
+                self.events
+                    .push_back(Event::IntentIgnored { at: now, reason });
+                None
+            }
+            None => None,
+        };
+        match heard {
             Heard::Paired => {}
             Heard::NewPairing {
                 session,
@@ -276,7 +310,11 @@ impl RemoteController {
             &msg.position,
             "position",
         )?;
-        let keep = secs_to_nanos(self.settings.situation_window + 1.0);
+        let span = self
+            .settings
+            .situation_window
+            .max(self.settings.goal_window);
+        let keep = secs_to_nanos(span + 1.0);
         self.history.push(now, q, keep);
         Ok(())
     }
@@ -494,6 +532,7 @@ impl RemoteController {
                 .last_heartbeat
                 .map(|t| nanos_to_secs(now.saturating_sub(t))),
             goal: self.belief,
+            reason: self.reason.clone(),
         }
     }
 
@@ -544,6 +583,17 @@ impl RemoteController {
                 Mode::Hold
             };
             self.set_mode(now, to);
+            if to == Mode::Hold {
+                let plan = self.plan.as_ref().expect("finished");
+                let reason = match plan.wait() {
+                    Some(wait) => {
+                        self.waiting = true;
+                        wait.reason(true)
+                    }
+                    None => format!("motion finished in state {}", plan.current_state()),
+                };
+                self.set_reason(&reason);
+            }
         }
         let values = match self.settings.command_mode {
             CommandMode::Position => reference.x.clone(),
@@ -637,8 +687,18 @@ impl RemoteController {
                 if self.models.current().is_some() {
                     Mode::Autonomous
                 } else {
+                    self.set_reason("link lost and no model: holding");
                     Mode::Hold
                 }
+            }
+            // Waiting at a branch point: commit once a goal is known.
+            Mode::Hold
+                if self.waiting
+                    && !self.link_restored(now)
+                    && (self.goal_request.is_some()
+                        || matches!(self.intent_request(), Ok(Some(_)))) =>
+            {
+                Mode::Autonomous
             }
             Mode::Autonomous
                 if self.settings.resume_policy == ResumePolicy::Teleop
@@ -666,35 +726,95 @@ impl RemoteController {
             // then, for inspection).
             self.plan = None;
         }
+        self.waiting = false;
+        self.reason.clear();
         self.mode = to;
         self.status_due_to_change = true;
     }
 
-    /// The arm's recent samples at the model's `dt`, the latest as many as fit
-    /// in half of `max_loop_work` (an explicit goal estimates twice).
-    fn window(&self, model: &crate::PreparedModel) -> Vec<Vec<f64>> {
+    fn set_reason(&mut self, reason: &str) {
+        if self.reason != reason {
+            self.reason = reason.to_string();
+            self.status_due_to_change = true;
+        }
+    }
+
+    /// The arm's samples of the last `span` ns at the model's `dt`, the latest
+    /// as many as fit in a third of `max_loop_work` (a plan estimates up to
+    /// three times: the goal, the situation, the situation towards a goal).
+    fn window(&self, model: &crate::PreparedModel, span: Nanos) -> Vec<Vec<f64>> {
         let mut window = self.history.resampled(
             secs_to_nanos(model.model.dt),
-            secs_to_nanos(self.settings.situation_window),
+            span,
             self.settings.feedback_max_age,
         );
         let d_max = model.generator.chain().durations().d_max();
-        let fit = (self.settings.loop_steps(model.model.state_count(), d_max) / 2).max(1);
+        let fit = (self.settings.loop_steps(model.model.state_count(), d_max) / 3).max(1);
         if window.len() > fit {
             window.drain(..window.len() - fit);
         }
         window
     }
 
+    /// The paired operator's intent as a goal for the model in use: `Ok(None)`
+    /// without one, `Err` with the reason it cannot be used (another model id,
+    /// an older revision than the model in use, not an end state of it).
+    fn intent_request(&self) -> Result<Option<GoalRequest>, String> {
+        let (Some(heard), Some(model)) = (&self.intent, self.models.current()) else {
+            return Ok(None);
+        };
+        let i = heard.intent;
+        if let Some(id) = &heard.model_id {
+            if id != model.model_id() {
+                return Err(format!(
+                    "intent for model {id:?}, the model in use is {:?}",
+                    model.model_id()
+                ));
+            }
+        }
+        if i.revision < model.revision() {
+            return Err(format!(
+                "intent for revision {}, older than revision {} in use",
+                i.revision,
+                model.revision()
+            ));
+        }
+        let state = i.state as usize;
+        if !model.is_end_state(state) {
+            return Err(format!(
+                "intent names state {state}, not an end state of the model in use"
+            ));
+        }
+        Ok(Some(GoalRequest::Intent {
+            state,
+            probability: i.probability,
+            revision: i.revision,
+        }))
+    }
+
     fn make_plan(&mut self, now: Nanos) {
         let Some(model) = self.models.current().cloned() else {
             return;
         };
-        let window = self.window(&model);
+        let request = match self.goal_request {
+            Some(g) => GoalRequest::Explicit(g),
+            None => match self.intent_request() {
+                Ok(Some(r)) => r,
+                Ok(None) => GoalRequest::Infer,
+                Err(reason) => {
+                    self.events
+                        .push_back(Event::IntentIgnored { at: now, reason });
+                    GoalRequest::Infer
+                }
+            },
+        };
+        let window = self.window(&model, secs_to_nanos(self.settings.situation_window));
+        let goal_window = self.window(&model, secs_to_nanos(self.settings.goal_window));
         match Plan::new(
             model,
             &window,
-            self.goal_request,
+            &goal_window,
+            request,
             &self.settings,
             &mut self.rng,
         ) {
@@ -706,35 +826,62 @@ impl RemoteController {
                     first_state: plan.current_state(),
                     steps: plan.states().len(),
                 });
+                let reason = match (plan.goal(), plan.wait()) {
+                    (_, Some(wait)) => wait.reason(false),
+                    (Some(g), None) => match g.source {
+                        GoalSource::Request => {
+                            format!("goal {} requested on /remote/goal", g.state)
+                        }
+                        GoalSource::Intent { revision } => format!(
+                            "goal {} from the operator's intent (revision {revision}, p {:.2})",
+                            g.state, g.probability
+                        ),
+                        GoalSource::Inferred => {
+                            format!("goal {} inferred (p {:.3})", g.state, g.probability)
+                        }
+                    },
+                    (None, None) => String::new(),
+                };
+                let hold_here = plan.wait().is_some_and(|w| !w.ahead);
                 self.plan = Some(plan);
+                if hold_here {
+                    self.set_mode(now, Mode::Hold);
+                    self.waiting = true;
+                }
+                self.set_reason(&reason);
             }
             Err(error) => {
-                self.events.push_back(Event::PlanFailed { at: now, error });
                 self.set_mode(now, Mode::Hold);
+                self.set_reason(&format!("cannot finish the task alone: {error}"));
+                self.events.push_back(Event::PlanFailed { at: now, error });
             }
         }
     }
 
-    /// In teleop: the goal the operator heads for, from the arm's own motion.
+    /// In teleop: the goal the operator heads for — requested, the operator's
+    /// intent, or inferred from the arm's own motion (the goal posterior over
+    /// `goal_window`, as an autonomous phase would see it).
     fn update_belief(&mut self) {
         let Some(model) = self.models.current().cloned() else {
             return;
         };
-        let window = self.window(&model);
-        let Ok((situation, inferred)) = infer_goal(&model, &window) else {
+        let window = self.window(&model, secs_to_nanos(self.settings.goal_window));
+        let Ok(posterior) = goal_posterior(&model, &window, self.settings.goal_evidence_weight)
+        else {
             return;
         };
-        self.belief = match self.goal_request {
-            Some(g) => Some(GoalBelief {
-                state: g,
-                probability: model
-                    .situation_goals(&situation)
-                    .into_iter()
-                    .find(|(s, _)| *s == g)
-                    .map_or(0.0, |(_, p)| p),
-                explicit: true,
-            }),
-            None => inferred,
+        let request = match self.goal_request {
+            Some(g) => GoalRequest::Explicit(g),
+            None => self
+                .intent_request()
+                .ok()
+                .flatten()
+                .unwrap_or(GoalRequest::Infer),
+        };
+        // In teleop the belief is shown whatever its probability.
+        self.belief = match crate::autonomy::decide(request, &posterior, 0.0) {
+            Ok(belief) => Some(belief),
+            Err(_) => None,
         };
     }
 }

@@ -534,6 +534,11 @@ fn log_event(event: &Event, warnings: &mut RateLimiter) {
                 );
             }
         }
+        Event::IntentIgnored { at, reason } => {
+            if let Some(n) = warnings.allow("intent", *at) {
+                warn!(held_back = n, "operator intent ignored: {}", escape(reason));
+            }
+        }
         Event::Resynced { at, error } => {
             if let Some(n) = warnings.allow("resync", *at) {
                 warn!(

@@ -45,6 +45,9 @@ pub struct PreparedModel {
     /// ([`hsmm::Chain::absorption`]), once per revision: goal inference needs it
     /// at every status.
     pub absorption: nalgebra::DMatrix<f64>,
+    /// For every end state, the lowest end state of its place ([`goal_places`]);
+    /// `usize::MAX` for the other states.
+    pub goal_place: Vec<usize>,
 }
 
 impl PreparedModel {
@@ -239,13 +242,60 @@ pub fn prepare_cancellable(
     let tracker = Tracker::new(&for_control, settings.lqr)?;
     cancel.check("before the absorption probabilities")?;
     let absorption = generator.chain().absorption();
+    cancel.check("before the goal places")?;
+    let goal_place = goal_places(&mapped, settings.arm, settings.goal_same_place);
     cancel.check("at the end")?;
     Ok(PreparedModel {
         model: mapped,
         generator,
         tracker,
         absorption,
+        goal_place,
     })
+}
+
+/// End states that are one place for the task: two end states whose means put
+/// the arm's tip (forward kinematics of the remote arm) within `distance` m of
+/// each other are the same goal — two demonstrations to one receptacle that
+/// ended in two states (a 7-joint arm reaches one point in many postures, so
+/// their joint-space means can be far apart). Transitively closed. For every
+/// end state the lowest end state of its place; `usize::MAX` for the others.
+/// `O(E²)` for `E` end states, once per revision.
+pub fn goal_places(model: &Model, arm: baxter::Arm, distance: f64) -> Vec<usize> {
+    let k = model.state_count();
+    let ends = model.end_states();
+    let mut place: Vec<usize> = (0..k)
+        .map(|i| if ends.contains(&i) { i } else { usize::MAX })
+        .collect();
+    let tip = |i: usize| -> Option<nalgebra::Point3<f64>> {
+        let q: [f64; baxter::JOINT_COUNT] = model.means[i].as_slice().try_into().ok()?;
+        Some(baxter::tip_position(arm, &q))
+    };
+    let tips: Vec<Option<nalgebra::Point3<f64>>> = ends.iter().map(|&e| tip(e)).collect();
+    fn root(place: &mut [usize], mut i: usize) -> usize {
+        while place[i] != i {
+            place[i] = place[place[i]];
+            i = place[i];
+        }
+        i
+    }
+    for (n, &a) in ends.iter().enumerate() {
+        for (m, &b) in ends.iter().enumerate().skip(n + 1) {
+            let (Some(ta), Some(tb)) = (tips[n], tips[m]) else {
+                continue;
+            };
+            if (ta - tb).norm() <= distance {
+                let (ra, rb) = (root(&mut place, a), root(&mut place, b));
+                let (lo, hi) = (ra.min(rb), ra.max(rb));
+                place[hi] = lo;
+            }
+        }
+    }
+    for &e in &ends {
+        let r = root(&mut place, e);
+        place[e] = r;
+    }
+    place
 }
 
 /// The model in use, if any.

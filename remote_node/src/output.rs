@@ -81,6 +81,9 @@ pub struct Status {
     pub since_heartbeat: Option<f64>,
     /// The goal believed in.
     pub goal: Option<crate::GoalBelief>,
+    /// Why the node is in its mode (empty in waiting and teleop): where an
+    /// autonomous goal comes from, or why it holds.
+    pub reason: String,
 }
 
 impl Status {
@@ -96,6 +99,7 @@ impl Status {
             goal_state: self.goal.map_or(-1, |g| g.state as i32),
             goal_probability: self.goal.map_or(0.0, |g| g.probability),
             goal_explicit: self.goal.is_some_and(|g| g.explicit),
+            reason: self.reason.clone(),
         }
     }
 }

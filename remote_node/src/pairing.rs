@@ -101,6 +101,7 @@ impl Pairing {
                         paired: frame_id_session(&msgs::HeartbeatFrame {
                             session: &p.session,
                             model_id: p.model_id.as_deref(),
+                            intent: None,
                         }),
                     });
                 }

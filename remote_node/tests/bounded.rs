@@ -161,6 +161,9 @@ fn plans_and_windows_stay_within_the_budget() {
         let params = RemoteParams {
             generation,
             max_plan_steps: 5_000,
+            // Commit to the inferred goal whatever its probability: this is
+            // about the length of a whole plan, not the wait at a branch point.
+            goal_confidence: 1e-6,
             ..RemoteParams::default()
         };
         let settings = params.validate().unwrap();

@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use baxter::{tip_position, Arm, NEUTRAL};
 use common::*;
 use hsmm::Model;
-use remote_node::autonomy::infer_goal;
+use remote_node::autonomy::{goal_posterior, infer_goal};
 use remote_node::{Mode, Nanos, RemoteParams};
 use serde::Deserialize;
 
@@ -194,5 +194,147 @@ fn goal_accuracy_against_drop_phase() {
         print!("| all |");
         sums.iter().for_each(|r| print!(" {r}/{all} |"));
         println!();
+    }
+}
+
+/// Drop phases of the calibration: 0.1 … 0.9 of the reach.
+const CALIBRATION_PHASES: [f64; 9] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9];
+
+/// Edges of the reliability diagram's bins of the top goal probability.
+const BINS: [f64; 6] = [0.0, 0.5, 0.7, 0.9, 0.99, 1.0 + 1e-12];
+
+fn env_list(key: &str, default: &str) -> Vec<f64> {
+    std::env::var(key)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|w| w.trim().parse().expect("comma-separated numbers"))
+        .collect()
+}
+
+/// The calibration of the goal posterior (issue 12): for every evidence weight
+/// (`GOAL_WEIGHTS`) and goal window (`GOAL_WINDOWS`, s), the reliability diagram
+/// (top goal probability against how often that goal was right, binned) and,
+/// for every confidence threshold (`GOAL_CONFIDENCES`), the outcome of the gate
+/// per drop phase: committed to the right goal, to a wrong one, or waited.
+///
+/// ```sh
+/// GOAL_EVAL_DIR=/tmp/ge GOAL_WEIGHTS=1,0.1,0.05 GOAL_WINDOWS=1 GOAL_CONFIDENCES=0.9 \
+///   cargo test --release -p remote_node --test goal_accuracy goal_calibration -- --ignored --nocapture
+/// ```
+#[test]
+#[ignore = "needs GOAL_EVAL_DIR (tests/data/make_goal_eval.py); minutes"]
+fn goal_calibration() {
+    let dir = PathBuf::from(std::env::var("GOAL_EVAL_DIR").expect("GOAL_EVAL_DIR"));
+    let defaults = RemoteParams::default();
+    let weights = env_list("GOAL_WEIGHTS", &defaults.goal_evidence_weight.to_string());
+    let windows = env_list("GOAL_WINDOWS", &defaults.goal_window.to_string());
+    let thresholds = env_list("GOAL_CONFIDENCES", &defaults.goal_confidence.to_string());
+    let new: NewDemos =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("new.json")).unwrap()).unwrap();
+    let settings = defaults.validate().unwrap();
+    let (params, dt) = (&defaults, new.dt);
+    let records: Vec<(&String, Vec<Vec<Vec<f64>>>)> = new
+        .receptacles
+        .iter()
+        .flat_map(|(name, rec)| {
+            rec.demonstrations.iter().map(move |demo| {
+                let per_phase = CALIBRATION_PHASES
+                    .iter()
+                    .map(|&p| arm_record(params, demo, dt, p))
+                    .collect();
+                (name, per_phase)
+            })
+        })
+        .collect();
+    let models: Vec<(remote_node::PreparedModel, Model)> = new
+        .seeds
+        .iter()
+        .map(|&seed| {
+            let json = std::fs::read_to_string(dir.join(format!("model_seed{seed}.json"))).unwrap();
+            let model = Model::from_json(&json).unwrap();
+            let prepared = remote_node::model_cache::prepare(model.clone(), &settings).unwrap();
+            (prepared, model)
+        })
+        .collect();
+    for &window in &windows {
+        for &weight in &weights {
+            // (top probability, right) per phase.
+            let mut outcomes: Vec<Vec<(f64, bool)>> = vec![vec![]; CALIBRATION_PHASES.len()];
+            for (prepared, model) in &models {
+                let receptacle_of = |g: usize| {
+                    let mu: [f64; 7] = model.means[g].as_slice().try_into().unwrap();
+                    let p = tip_position(Arm::Left, &mu);
+                    new.receptacles
+                        .iter()
+                        .min_by(|a, b| {
+                            let d = |r: &NewReceptacle| {
+                                (p - nalgebra::Point3::from(r.mean_end_point_left)).norm()
+                            };
+                            d(a.1).partial_cmp(&d(b.1)).unwrap()
+                        })
+                        .unwrap()
+                        .0
+                        .clone()
+                };
+                for (name, per_phase) in &records {
+                    for (k, record) in per_phase.iter().enumerate() {
+                        let w = last(record, window, prepared.model.dt);
+                        let posterior = goal_posterior(prepared, &w, weight).unwrap();
+                        let (g, p) = posterior[0];
+                        outcomes[k].push((p, receptacle_of(g) == **name));
+                    }
+                }
+            }
+            let all: Vec<(f64, bool)> = outcomes.iter().flatten().copied().collect();
+            let brier: f64 = all
+                .iter()
+                .map(|(p, r)| (p - if *r { 1.0 } else { 0.0 }).powi(2))
+                .sum::<f64>()
+                / all.len() as f64;
+            println!(
+                "\ngoal_window {window} s, goal_evidence_weight {weight}: {} cases, Brier {brier:.3}",
+                all.len()
+            );
+            println!("| top goal probability | cases | mean predicted | right |");
+            println!("|---|---|---|---|");
+            for b in BINS.windows(2) {
+                let inside: Vec<&(f64, bool)> = all
+                    .iter()
+                    .filter(|(p, _)| *p >= b[0] && *p < b[1])
+                    .collect();
+                if inside.is_empty() {
+                    continue;
+                }
+                let mean = inside.iter().map(|(p, _)| p).sum::<f64>() / inside.len() as f64;
+                let right = inside.iter().filter(|(_, r)| *r).count();
+                println!(
+                    "| [{:.2}, {:.2}) | {} | {mean:.3} | {right} ({:.0} %) |",
+                    b[0],
+                    b[1].min(1.0),
+                    inside.len(),
+                    100.0 * right as f64 / inside.len() as f64
+                );
+            }
+            for &theta in &thresholds {
+                println!("goal_confidence {theta}: committed right / committed wrong / waited, by drop phase");
+                print!("|");
+                CALIBRATION_PHASES
+                    .iter()
+                    .for_each(|p| print!(" {:.0} % |", p * 100.0));
+                println!(" all |");
+                let (mut r_all, mut w_all, mut h_all) = (0, 0, 0);
+                print!("|");
+                for per in &outcomes {
+                    let right = per.iter().filter(|(p, r)| *p >= theta && *r).count();
+                    let wrong = per.iter().filter(|(p, r)| *p >= theta && !*r).count();
+                    let wait = per.len() - right - wrong;
+                    print!(" {right}/{wrong}/{wait} |");
+                    r_all += right;
+                    w_all += wrong;
+                    h_all += wait;
+                }
+                println!(" {r_all}/{w_all}/{h_all} |");
+            }
+        }
     }
 }

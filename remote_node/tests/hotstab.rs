@@ -16,6 +16,10 @@ struct Outcome {
     switch_latency_ms: f64,
     goal: Option<usize>,
     finished_at_s: f64,
+    /// The status' reason when it stopped.
+    reason: String,
+    /// The tip's distance to every receptacle's mirrored end point, cm.
+    distances_cm: Vec<(String, f64)>,
 }
 
 /// Replays the held-out demonstration to `name` as the operator, the heartbeat
@@ -75,8 +79,8 @@ fn run(params: &RemoteParams, name: &str, fraction: f64) -> Outcome {
     let switch = trace
         .statuses
         .iter()
-        .find(|s| s.mode == Mode::Autonomous)
-        .expect("went autonomous");
+        .find(|s| s.at > t0 && matches!(s.mode, Mode::Autonomous | Mode::Hold))
+        .expect("left teleop");
     let goal = trace
         .statuses
         .iter()
@@ -90,7 +94,23 @@ fn run(params: &RemoteParams, name: &str, fraction: f64) -> Outcome {
         let mu: [f64; 7] = p.model().model.means[last].as_slice().try_into().unwrap();
         1000.0 * (tip_position(Arm::Right, &mu) - end).norm()
     });
+    let distances_cm = check
+        .receptacles
+        .iter()
+        .map(|(n, r)| {
+            let [x, y, z] = r.mean_end_point_left;
+            (
+                n.clone(),
+                100.0 * (end - nalgebra::Point3::new(x, -y, z)).norm(),
+            )
+        })
+        .collect();
     Outcome {
+        reason: trace
+            .statuses
+            .last()
+            .map_or(String::new(), |s| s.reason.clone()),
+        distances_cm,
         settle_mm,
         error_cm: 100.0 * (end - want).norm(),
         switch_latency_ms: (switch.at - last_heartbeat) as f64 / 1e6,
@@ -149,23 +169,27 @@ fn check_all(params: &RemoteParams, label: &str, fractions: &[f64], goal_of: imp
     assert!(failures.is_empty(), "{label}: {failures:?}");
 }
 
-/// The goal is inferred: late enough in the reach for the arm's own motion to
-/// tell the receptacles apart (see the README for how early that is).
+/// Inferred goals committed to whatever their probability (`goal_confidence`
+/// at its floor): the reproduction itself, late enough in the reach for the
+/// arm's own motion to tell the receptacles apart (see the README for how
+/// early that is).
+fn ungated() -> RemoteParams {
+    RemoteParams {
+        goal_confidence: 1e-6,
+        ..RemoteParams::default()
+    }
+}
+
 #[test]
 fn stochastic_reproductions_reach_every_receptacle() {
-    check_all(
-        &RemoteParams::default(),
-        "stochastic",
-        &[0.6, 0.7, 0.8],
-        |_| -1,
-    );
+    check_all(&ungated(), "stochastic", &[0.6, 0.7, 0.8], |_| -1);
 }
 
 #[test]
 fn deterministic_reproductions_reach_every_receptacle() {
     let params = RemoteParams {
         generation: Generation::Deterministic,
-        ..RemoteParams::default()
+        ..ungated()
     };
     check_all(&params, "deterministic", &[0.6, 0.7, 0.8], |_| -1);
 }
@@ -174,9 +198,55 @@ fn deterministic_reproductions_reach_every_receptacle() {
 fn velocity_mode_reaches_every_receptacle() {
     let params = RemoteParams {
         command_mode: CommandMode::Velocity,
-        ..RemoteParams::default()
+        ..ungated()
     };
     check_all(&params, "velocity", &[0.7], |_| -1);
+}
+
+/// With the default gate, a drop anywhere in the reach (goal not given, no
+/// intent) either finishes at the right receptacle within 1 cm or holds with
+/// "goal uncertain" in the status — never at, or on the way into, another
+/// receptacle (issue 12).
+#[test]
+fn the_default_gate_never_finishes_at_a_wrong_receptacle() {
+    let params = RemoteParams::default();
+    let (mut done, mut waited) = (0, 0);
+    let mut failures = Vec::new();
+    for name in ["A", "B", "C"] {
+        for fraction in [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9] {
+            let o = run(&params, name, fraction);
+            let own = o.distances_cm.iter().find(|(n, _)| n == name).unwrap().1;
+            let nearest_other = o
+                .distances_cm
+                .iter()
+                .filter(|(n, _)| n != name)
+                .map(|(_, d)| *d)
+                .fold(f64::INFINITY, f64::min);
+            println!(
+                "{name} {fraction}: {own:.2} cm from {name}, {nearest_other:.1} cm from the nearest other; {}",
+                o.reason
+            );
+            if o.reason.starts_with("goal uncertain") {
+                waited += 1;
+                // Holding where the shared motion is, not near another receptacle.
+                if nearest_other < 5.0 {
+                    failures.push(format!(
+                        "{name} {fraction}: waited {nearest_other:.1} cm from another receptacle"
+                    ));
+                }
+            } else if own < 1.0 && o.finished_at_s.is_finite() {
+                done += 1;
+            } else {
+                failures.push(format!(
+                    "{name} {fraction}: {own:.2} cm from {name}: {}",
+                    o.reason
+                ));
+            }
+        }
+    }
+    println!("finished {done}, waited {waited}");
+    assert!(failures.is_empty(), "{failures:?}");
+    assert!(done > 0, "the gate never commits");
 }
 
 /// With the goal set explicitly, the motion can be taken over early.

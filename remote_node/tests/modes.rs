@@ -75,6 +75,16 @@ impl Run {
     }
 }
 
+/// The defaults with the goal gate at its floor: these tests are about the mode
+/// machine, and `small_model`'s two goals are equally likely from where the
+/// arm starts, so the default gate would wait there (tests/intent.rs).
+fn committing() -> RemoteParams {
+    RemoteParams {
+        goal_confidence: 1e-6,
+        ..RemoteParams::default()
+    }
+}
+
 fn offset(o: [f64; 7]) -> [f64; 7] {
     let mut q = NEUTRAL;
     for i in 0..7 {
@@ -111,7 +121,7 @@ fn waiting_holds_still_and_teleop_follows_mirrored() {
 
 #[test]
 fn the_switch_is_at_the_first_tick_after_the_timeout() {
-    let mut r = Run::new(RemoteParams::default()).with_model();
+    let mut r = Run::new(committing()).with_model();
     r.heartbeat = true;
     r.run(1_000, None);
     let last = r.c.last_heartbeat().unwrap();
@@ -152,7 +162,7 @@ fn without_a_model_the_arm_holds() {
 
 #[test]
 fn resume_teleop_waits_for_a_steady_heartbeat() {
-    let mut r = Run::new(RemoteParams::default()).with_model();
+    let mut r = Run::new(committing()).with_model();
     r.heartbeat = true;
     r.run(500, None);
     r.heartbeat = false;
@@ -169,6 +179,7 @@ fn resume_teleop_waits_for_a_steady_heartbeat() {
 #[test]
 fn resume_finish_completes_the_motion_first() {
     let params = RemoteParams {
+        goal_confidence: 1e-6,
         resume_policy: ResumePolicy::Finish,
         ..RemoteParams::default()
     };
@@ -213,7 +224,7 @@ fn resume_finish_completes_the_motion_first() {
 
 #[test]
 fn goals_explicit_or_inferred() {
-    let mut r = Run::new(RemoteParams::default()).with_model();
+    let mut r = Run::new(committing()).with_model();
     assert!(matches!(
         r.c.handle_goal(r.t, 1),
         Err(GoalError::NotEndState { goal: 1, .. })
@@ -248,7 +259,7 @@ fn goals_explicit_or_inferred() {
 
 #[test]
 fn model_revisions() {
-    let mut r = Run::new(RemoteParams::default());
+    let mut r = Run::new(committing());
     let m = |rev| HsmmModel::from(&small_model(rev));
     assert!(matches!(
         r.c.handle_model(r.t, &m(5)),
@@ -330,7 +341,7 @@ fn feedback_loss_stops_motion() {
 
 #[test]
 fn hold_overrides_the_link_until_release() {
-    let mut r = Run::new(RemoteParams::default()).with_model();
+    let mut r = Run::new(committing()).with_model();
     r.heartbeat = true;
     r.run(1_000, None);
     assert_eq!(r.c.mode(), Mode::Teleop);
@@ -357,7 +368,7 @@ fn hold_overrides_the_link_until_release() {
 
 #[test]
 fn dynamic_parameters_apply_at_once() {
-    let mut r = Run::new(RemoteParams::default()).with_model();
+    let mut r = Run::new(committing()).with_model();
     r.heartbeat = true;
     r.run(1_000, None);
     let longer = RemoteParams {

@@ -173,6 +173,7 @@ class RemoteStatus(IdlStruct, typename="hsmm_msgs::msg::dds_::RemoteStatus_"):
     goal_state: t.int32 = -1
     goal_probability: t.float64 = 0.0
     goal_explicit: bool = False
+    reason: str = ""
 
 
 # ------------------------------------------------------------------------------ QoS

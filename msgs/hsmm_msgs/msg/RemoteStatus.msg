@@ -26,6 +26,12 @@ float64 since_heartbeat
 # The goal the remote believes the operator was heading for: an end state of the model
 # (end_probabilities > 0 in HsmmModel; every terminal state is one), -1: unknown.
 # Its probability, and whether it was set explicitly (/remote/goal) rather than inferred.
+# Explicit: set on /remote/goal or by the operator's intent (its heartbeat).
 int32 goal_state
 float64 goal_probability
 bool goal_explicit
+
+# Why the node is in its mode, empty in waiting and teleop: where the goal of an
+# autonomous motion comes from, or why it holds ("goal uncertain (5: 0.52, 9: 0.41):
+# waiting at branch state 3", "link lost and no model: holding", ...).
+string reason

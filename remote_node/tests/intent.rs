@@ -1,0 +1,311 @@
+//! The operator's intent on the heartbeat and the confidence gate, on virtual
+//! time (issue 12): with the arm where the goals part, an inferred goal is not
+//! certain, so the remote waits there; an intent of the paired operator for the
+//! model in use names the goal and the remote finishes there; a foreign, stale
+//! or malformed intent is never used.
+
+mod common;
+
+use baxter::NEUTRAL;
+use common::*;
+use msgs::{HeartbeatFrame, HsmmModel, Intent};
+use proptest::prelude::*;
+use remote_node::autonomy::GoalSource;
+use remote_node::{Event, Mode, Nanos, RemoteController, RemoteParams};
+
+/// `small_model`'s state means (operator arm): 0 → 1 → {2, 3}.
+fn mean(model: &hsmm::Model, state: usize) -> [f64; 7] {
+    model.means[state].as_slice().try_into().unwrap()
+}
+
+struct Outcome {
+    c: RemoteController,
+    arm: [f64; 7],
+    events: Vec<Event>,
+    reason: String,
+    /// Every command, to check the limits.
+    commands: Vec<Vec<f64>>,
+}
+
+/// The operator moves to `stop` (teleop), heartbeats carrying `frame` until
+/// `cut_ms`, then the link is lost; runs `ms` in all.
+fn run(params: &RemoteParams, stop: [f64; 7], frame: &str, cut_ms: u64, ms: u64) -> Outcome {
+    run_with(&small_model(1), params, stop, frame, cut_ms, ms)
+}
+
+fn run_with(
+    model: &hsmm::Model,
+    params: &RemoteParams,
+    stop: [f64; 7],
+    frame: &str,
+    cut_ms: u64,
+    ms: u64,
+) -> Outcome {
+    let t0: Nanos = 1_000 * MS;
+    let mut c = controller(params, t0);
+    c.handle_model(t0, &HsmmModel::from(model)).unwrap();
+    let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
+    let mut trace = Trace::default();
+    let mut events = Vec::new();
+    let mut t = t0;
+    while t < t0 + ms * MS {
+        let rel = (t - t0) / MS;
+        if rel < cut_ms {
+            if rel.is_multiple_of(50) {
+                c.handle_heartbeat_from(t, frame).unwrap();
+            }
+            // A straight move to `stop` over the first second, then still.
+            let s = (rel as f64 / 1000.0).min(1.0);
+            let q: Vec<f64> = (0..7)
+                .map(|i| NEUTRAL[i] + s * (stop[i] - NEUTRAL[i]))
+                .collect();
+            c.handle_teleop_command(t, &joint_state(&left_names(), &q, &[]))
+                .unwrap();
+        }
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        let cmd = c.poll_command(t);
+        if let Some(cmd) = &cmd {
+            trace.commands.push((t, cmd.clone()));
+            arm.held = Some(cmd.clone());
+        }
+        while let Some(s) = c.poll_status(t) {
+            trace.statuses.push(s);
+        }
+        while let Some(e) = c.poll_event() {
+            events.push(e);
+        }
+        t += 10 * MS;
+    }
+    Outcome {
+        reason: trace.statuses.last().unwrap().reason.clone(),
+        arm: arm.q,
+        c,
+        events,
+        commands: trace
+            .commands
+            .iter()
+            .map(|(_, c)| c.values.clone())
+            .collect(),
+    }
+}
+
+fn dist(a: &[f64; 7], b: &[f64; 7]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn frame(intent: Option<Intent>, model_id: &str) -> String {
+    HeartbeatFrame::format_with("0a1b2c3d4e5f6a7b", model_id, intent.as_ref())
+}
+
+fn intent(revision: u64, state: u32) -> Intent {
+    Intent {
+        revision,
+        state,
+        probability: 1.0,
+    }
+}
+
+#[test]
+fn at_the_branch_point_the_remote_waits_instead_of_guessing() {
+    let model = small_model(1);
+    let o = run(
+        &RemoteParams::default(),
+        mean(&model, 1),
+        &frame(None, "small"),
+        2_000,
+        6_000,
+    );
+    assert_eq!(o.c.mode(), Mode::Hold);
+    assert!(o.reason.starts_with("goal uncertain"), "{}", o.reason);
+    assert!(o.c.plan().is_some_and(|p| p.goal().is_none()));
+    // It stayed where the goals part, near neither end state.
+    let here = baxter::mirror_joints(&mean(&model, 1));
+    for g in [2, 3] {
+        let end = baxter::mirror_joints(&mean(&model, g));
+        assert!(
+            dist(&o.arm, &here) < dist(&o.arm, &end),
+            "closer to end state {g}"
+        );
+    }
+}
+
+#[test]
+fn the_operators_intent_names_the_goal() {
+    let model = small_model(1);
+    for goal in [2u32, 3] {
+        let o = run(
+            &RemoteParams::default(),
+            mean(&model, 1),
+            &frame(Some(intent(1, goal)), "small"),
+            2_000,
+            8_000,
+        );
+        let plan = o.c.plan().expect("planned");
+        let belief = plan.goal().expect("a goal");
+        assert_eq!(belief.state, goal as usize);
+        assert_eq!(belief.source, GoalSource::Intent { revision: 1 });
+        assert!(o.reason.starts_with("motion finished"), "{}", o.reason);
+        let end = baxter::mirror_joints(&mean(&model, goal as usize));
+        assert!(dist(&o.arm, &end) < 0.01, "{:?} vs {end:?}", o.arm);
+    }
+}
+
+/// (An intent for another model id cannot reach the plan: the pairing takes
+/// heartbeats and models of the paired model id only — `tests/pairing.rs`.)
+#[test]
+fn stale_or_malformed_intents_are_never_used() {
+    let model = small_model(3);
+    let cases = [
+        // An older revision than the model in use: its states may mean others.
+        ("older revision", frame(Some(intent(2, 2)), "small")),
+        // Not an end state.
+        ("not an end state", frame(Some(intent(3, 1)), "small")),
+        // Malformed.
+        ("malformed", "0a1b2c3d4e5f6a7b/3,2;small".to_string()),
+    ];
+    for (label, f) in cases {
+        let o = run_with(
+            &model,
+            &RemoteParams::default(),
+            mean(&model, 1),
+            &f,
+            2_000,
+            6_000,
+        );
+        let used =
+            o.c.plan()
+                .and_then(|p| p.goal())
+                .is_some_and(|g| matches!(g.source, GoalSource::Intent { .. }));
+        assert!(!used, "{label}: intent used");
+        assert!(
+            o.events
+                .iter()
+                .any(|e| matches!(e, Event::IntentIgnored { .. })),
+            "{label}: not reported"
+        );
+        assert!(
+            o.reason.starts_with("goal uncertain"),
+            "{label}: {}",
+            o.reason
+        );
+    }
+    // The same intent for the revision in use is used.
+    let o = run_with(
+        &model,
+        &RemoteParams::default(),
+        mean(&model, 1),
+        &frame(Some(intent(3, 2)), "small"),
+        2_000,
+        6_000,
+    );
+    assert_eq!(o.c.plan().and_then(|p| p.goal()).map(|g| g.state), Some(2));
+}
+
+#[test]
+fn a_late_intent_commits_a_waiting_remote() {
+    // The link drops with no intent (wait at the branch point), comes back for
+    // a few heartbeats carrying the intent (less than resume_delay: no teleop),
+    // and drops again: the remote finishes at the intended end state.
+    let model = small_model(1);
+    let params = RemoteParams::default();
+    let t0: Nanos = 1_000 * MS;
+    let mut c = controller(&params, t0);
+    c.handle_model(t0, &HsmmModel::from(&small_model(1)))
+        .unwrap();
+    let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
+    let stop = mean(&model, 1);
+    let plain = frame(None, "small");
+    let with = frame(Some(intent(1, 3)), "small");
+    let mut t = t0;
+    while t < t0 + 12_000 * MS {
+        let rel = (t - t0) / MS;
+        let beat = match rel {
+            0..2_000 => Some(&plain),
+            5_000..5_200 => Some(&with),
+            _ => None,
+        };
+        if let Some(f) = beat {
+            if rel.is_multiple_of(50) {
+                c.handle_heartbeat_from(t, f).unwrap();
+            }
+        }
+        if rel < 2_000 {
+            let s = (rel as f64 / 1000.0).min(1.0);
+            let q: Vec<f64> = (0..7)
+                .map(|i| NEUTRAL[i] + s * (stop[i] - NEUTRAL[i]))
+                .collect();
+            c.handle_teleop_command(t, &joint_state(&left_names(), &q, &[]))
+                .unwrap();
+        }
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        if let Some(cmd) = c.poll_command(t) {
+            arm.held = Some(cmd);
+        }
+        while c.poll_status(t).is_some() {}
+        while c.poll_event().is_some() {}
+        if rel == 4_900 {
+            assert_eq!(c.mode(), Mode::Hold, "waiting before the intent");
+            assert!(c.plan().is_some_and(|p| p.goal().is_none()));
+        }
+        t += 10 * MS;
+    }
+    let end = baxter::mirror_joints(&mean(&model, 3));
+    assert!(dist(&arm.q, &end) < 0.01, "{:?} vs {end:?}", arm.q);
+    assert_eq!(
+        c.plan().and_then(|p| p.goal()).map(|g| g.source),
+        Some(GoalSource::Intent { revision: 1 })
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Whatever the threshold and wherever along the motion the link drops, an
+    /// inferred goal is committed to only at or above `goal_confidence`, and
+    /// every command stays within the limits (waits included).
+    #[test]
+    fn never_commits_below_the_threshold(
+        theta in 0.3f64..1.0,
+        along in 0.0f64..1.6,
+        weight in 0.01f64..1.0,
+    ) {
+        let model = small_model(1);
+        // Somewhere from the start, through state 1, towards end state 2.
+        let (a, b) = if along < 1.0 { (0, 1) } else { (1, 2) };
+        let s = if along < 1.0 { along } else { along - 1.0 };
+        let (ma, mb) = (mean(&model, a), mean(&model, b));
+        let mut stop = [0.0; 7];
+        for i in 0..7 {
+            stop[i] = ma[i] + s * (mb[i] - ma[i]);
+        }
+        let params = RemoteParams {
+            goal_confidence: theta,
+            goal_evidence_weight: weight,
+            ..RemoteParams::default()
+        };
+        let o = run(&params, stop, &frame(None, "small"), 2_000, 5_000);
+        for e in &o.events {
+            if let Event::Planned { goal: Some(g), .. } = e {
+                prop_assert!(g.source != GoalSource::Inferred || g.probability >= theta,
+                    "committed at {} < {theta}", g.probability);
+            }
+        }
+        let limits = &params.validate().unwrap().limits;
+        for cmd in &o.commands {
+            for (i, x) in cmd.iter().enumerate() {
+                prop_assert!(*x >= limits.lower()[i] - 1e-9 && *x <= limits.upper()[i] + 1e-9);
+            }
+        }
+        for w in o.commands.windows(2) {
+            for i in 0..7 {
+                prop_assert!((w[1][i] - w[0][i]).abs() <= limits.velocity()[i] * 0.01 + 1e-9);
+            }
+        }
+    }
+}
