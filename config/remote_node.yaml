@@ -50,6 +50,20 @@ remote_node:
     horizon: 60.0
     situation_window: 0.25
 
+    # Goal inference and the confidence gate (README, "Goals"): the goal
+    # posterior over goal_window s of the arm's motion, each sample's
+    # log-likelihood weighed by goal_evidence_weight (1: every sample an
+    # independent observation, which is overconfident); an inferred goal is
+    # committed to only at goal_confidence or above, else the arm follows the
+    # motion the likely goals share to their branch point and waits there (hold,
+    # with the reason in the status). End states whose means put the tip within
+    # goal_same_place m of each other are one goal. The operator's intent (its
+    # heartbeat) or /remote/goal name the goal instead.
+    goal_window: 0.25
+    goal_evidence_weight: 0.02
+    goal_confidence: 0.99
+    goal_same_place: 0.01
+
     # LQR (eqs. 2-3): R = lqr_r * I, velocity weight lqr_qv; teleop tracks its
     # target like a state of covariance teleop_variance * I (rad^2).
     lqr_r: 1.0

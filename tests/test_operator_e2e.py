@@ -588,6 +588,63 @@ def malformed_joint_states_are_dropped(domain):
     rt.close(dp)
 
 
+@scenario(domain=67)
+def declared_goal_rides_on_the_heartbeat(domain):
+    """/operator/goal (issue 12): an end state of the model becomes the intent in
+    every heartbeat's frame_id, `<session>/<revision>,<state>,1;<model_id>`; a
+    state that is not an end state is refused with a warning and sends none; -1
+    clears it."""
+    from world import hotstab
+    from world import ros_types as rt
+    from world.demonstrator import Demonstrator
+
+    demo = hotstab.generate(seed=2, per_receptacle=1)[0]
+    work = tempfile.mkdtemp(prefix="operator-goal-")
+    dp = rt.participant(domain)
+    models = model_reader(dp)
+    beats = rt.Collector(rt.reader(dp, "/teleop/heartbeat", rt.Header, rt.ros_default()))
+    goal = rt.writer(dp, "/operator/goal", rt.Int32, rt.ros_default())
+    sim = Sim(domain)
+    node = Node(domain, work, "--fresh", "--ros-args", "-p", "segmentation.enabled:=false")
+    try:
+        node.wait_running()
+        with Demonstrator(domain) as user:
+            publish_hotstab(user, demo, "jazzy", repeat=1)
+            node.wait_demonstrations(1)
+        model = wait_until(lambda: models.values() and models.values()[-1], 10, "the model")
+        ends = [i for i, e in enumerate(model.end_probabilities) if e > 0]
+        not_end = next(i for i in range(len(model.priors)) if i not in ends)
+
+        def frames_since(t):
+            return [s.frame_id for at, s in list(beats.samples) if at > t]
+
+        wait_until(lambda: len(goal.get_matched_subscriptions()) > 0, 10, "the goal reader")
+        t = time.monotonic_ns()
+        goal.write(rt.Int32(data=ends[0]))
+        want = f"/{model.revision},{ends[0]},1;"
+        wait_until(lambda: any(want in f for f in frames_since(t)), 5, f"a heartbeat with {want}")
+        t = time.monotonic_ns()
+        goal.write(rt.Int32(data=not_end))
+        wait_until(lambda: "/operator/goal refused" in node.text(), 5, "the refusal")
+        time.sleep(0.5)
+        # Refused: the declared goal stays.
+        assert all(want in f for f in frames_since(t)), frames_since(t)[-3:]
+        goal.write(rt.Int32(data=-1))
+        t = time.monotonic_ns()
+        time.sleep(0.5)
+        after = frames_since(t + 100_000_000)
+        assert after and all("/" not in f.split(";")[0] for f in after), after[-3:]
+        print(f"intent {want!r} on the heartbeat, refused {not_end}, cleared")
+        assert node.stop() == 0
+    finally:
+        if node.proc.poll() is None:
+            node.stop(signal.SIGKILL)
+        sim.stop()
+        beats.stop()
+        models.stop()
+        rt.close(dp)
+
+
 # ------------------------------------------------ pytest side (outside namespaces)
 
 

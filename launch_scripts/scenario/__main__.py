@@ -40,12 +40,12 @@ def main(argv=None):
 
     p = sub.add_parser("demo", help="the whole story once")
     common(p, "out/demo", 42)
-    p.add_argument("--goal", choices=["inferred", "explicit"], default="explicit",
+    p.add_argument("--goal", choices=["inferred", "explicit", "intent"], default="explicit",
                    help="the remote is told the receptacle (default), or infers it")
     p = sub.add_parser("evaluate", help="Table I through the nodes")
     common(p, "out/evaluate", 43)
     p.add_argument("--trials", type=int, default=10, help="reproductions per receptacle")
-    p.add_argument("--goal", choices=["inferred", "explicit"], default="explicit",
+    p.add_argument("--goal", choices=["inferred", "explicit", "intent"], default="explicit",
                    help="the remote is told the target receptacle on /remote/goal (default: "
                         "the paper's protocol, 10 motions sampled *for each target receptacle*), "
                         "or infers it from its own motion (harder: see launch_scripts/README.md)")

@@ -181,12 +181,42 @@ def goal_table(names, trials):
     return rows
 
 
+PHASE_BINS = ((0.0, 0.3), (0.3, 0.5), (0.5, 0.7), (0.7, 1.01))
+
+
+def outcome_of(t):
+    """A trial's end: "intended" (finished within 1 cm of its receptacle),
+    "wrong" (finished within 1 cm of another receptacle), "waited" (held with
+    "goal uncertain" in the status) or "other"."""
+    if t.get("success"):
+        return "intended"
+    if t.get("at_some_receptacle") and t.get("nearest") != t.get("receptacle"):
+        return "wrong"
+    if t.get("waited"):
+        return "waited"
+    return "other"
+
+
+def outcome_table(trials):
+    """Per drop-phase bin: how many trials ended at the intended receptacle, at a
+    wrong one, waiting (goal uncertain), or otherwise."""
+    rows = []
+    for lo, hi in PHASE_BINS:
+        sel = [t for t in trials if lo <= t.get("phase", -1) < hi]
+        row = {"phases": [lo, min(hi, 1.0)], "trials": len(sel)}
+        for kind in ("intended", "wrong", "waited", "other"):
+            row[kind] = sum(1 for t in sel if outcome_of(t) == kind)
+        rows.append(row)
+    return rows
+
+
 def _fmt(v, nd=2):
     return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{nd}f}"
 
 
 def _trial_summary(t):
     keys = ("label", "receptacle", "phase", "switched", "finished", "state_at_switch", "goal_state",
+            "reason", "waited",
             "goal_probability", "goal_receptacle", "latency_s", "since_last_heartbeat_s",
             "error_cm", "success", "nearest", "at_some_receptacle")
     return {k: t.get(k) for k in keys} | {"end_point": np.asarray(t["end_point"]).tolist()}
@@ -258,6 +288,7 @@ def build(run_dir, title=None, table_labels=("evaluation", "demo"), extra_sectio
                  if t.get("since_last_heartbeat_s") is not None]
         summary["since_last_heartbeat_ms"] = metrics.percentiles([1000 * x for x in since])
         summary["goal_inference"] = goal_table(names, table_trials)
+        summary["outcomes"] = outcome_table(table_trials)
     summary["trial_records"] = [_trial_summary(t) for t in trials]
 
     # safety: Baxter's limits over every right-arm command and state
@@ -368,6 +399,16 @@ def markdown(s):
             out += [f"| {g['receptacle']} | {g['trials']} | {g['right_goal']} | "
                     f"{g['wrong_goal']}{' (' + ', '.join(g['wrong_goals']) + ')' if g['wrong_goals'] else ''} | "
                     f"{g['no_goal']} |" for g in goals] + [""]
+        outcomes = s.get("outcomes")
+        if outcomes:
+            out += ["How each trial ended, by the phase of the reach at which the link "
+                    "dropped (intended: within 1 cm of its receptacle; wrong: within 1 cm "
+                    "of another; waited: held with \"goal uncertain\" in the status):", "",
+                    "| drop phase | trials | intended | wrong receptacle | waited | other |",
+                    "|---|---|---|---|---|---|"]
+            out += [f"| {o['phases'][0]:.1f}–{o['phases'][1]:.1f} | {o['trials']} | "
+                    f"{o['intended']} | {o['wrong']} | {o['waited']} | {o['other']} |"
+                    for o in outcomes if o["trials"]] + [""]
         figs = s["figures"]
         out += [f"![reproductions]({figs['reproductions']})", "",
                 "*Figs. 4c/8 style: teleoperated (grey) until the link dropped (orange dot), "

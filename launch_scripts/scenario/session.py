@@ -205,6 +205,19 @@ class Session:
         m = self.monitor.last_model()
         return None if m is None else m
 
+    def set_intent(self, goal):
+        """The operator's intent on the link: the heartbeat (the link's peer, which
+        stands for operator_node's) carries `goal` (an end state of the latest
+        model; None: no intent) for the latest revision, probability 1, as
+        operator_node does for a goal declared on /operator/goal
+        (`<session>/<revision>,<state>,<probability>`)."""
+        if goal is None:
+            self.heartbeat.frame_id = "operator"
+        else:
+            rev = int(self.latest_model().revision)
+            self.heartbeat.frame_id = f"operator/{rev},{int(goal)},1"
+        self.event("intent", goal=None if goal is None else int(goal))
+
     def set_goal(self, goal):
         """Publish `/remote/goal` (an end state; -1: let the remote infer it). The
         remote shows it in its status from its next teleop tick on."""
@@ -304,7 +317,8 @@ class Session:
         time.sleep(0.2)
 
     def trial(self, receptacle, rng, phase, label="trial", finish_timeout=40.0,
-              during_autonomous=None, finish_modes=(HOLD,), choose_goal=None):
+              during_autonomous=None, finish_modes=(HOLD,), choose_goal=None,
+              choose_intent=None):
         """One reproduction: a new demonstration-like motion toward `receptacle` is
         teleoperated; at `phase` of its reach (0: start, 1: end) the heartbeat
         stops; the remote finishes alone. `during_autonomous(session, t_auto_ns)` is
@@ -315,6 +329,7 @@ class Session:
         k = int(round(i0 + phase * (i1 - i0)))
         if choose_goal is not None:
             self.set_goal(choose_goal(d.q[k]))
+        self.set_intent(None if choose_intent is None else choose_intent(d.q[k]))
         self.engage(d.q[0])
         t_start = time.monotonic_ns()
         self.demonstrator.stream(d.q[:k + 1], d.dt)
@@ -332,13 +347,20 @@ class Session:
                                               since_ns=t_auto) if auto else (None, None))
         time.sleep(0.3)
         q_end = self.monitor.joints("right")
+        _, last = self.monitor.last_status()
+        reason = str(getattr(last, "reason", "")) if last is not None else ""
+        # Held at once at the switch (goal uncertain, holding where the arm is):
+        # it waited, and that is its end.
+        if not auto and st is not None and st.mode == HOLD:
+            reason = str(getattr(st, "reason", "")) or reason
         rec = self.event(
             "trial", label=label, receptacle=receptacle, phase=phase,
             drop_index=k, reach=[i0, i1], samples=len(d.q), dt=d.dt, start_ns=t_start,
             drop_ns=t_drop, autonomous_ns=t_auto, hold_ns=t_hold,
             switched=bool(auto), finished=t_hold is not None, goal_state=goal[0],
             goal_probability=goal[1], goal_explicit=goal_explicit,
-            state_at_switch=state_at_switch,
+            state_at_switch=state_at_switch, reason=reason,
+            waited=reason.startswith("goal uncertain"),
             q_drop=d.q[k].tolist(), q_end=q_end.tolist(),
             tip_end=kin.fk(q_end, "right").tolist(),
             latency_s=None if t_auto is None else (t_auto - t_drop) / 1e9)

@@ -94,6 +94,14 @@ def explicit_goal(s, truth, r):
     return lambda q: s.end_state_for(truth[r], q)
 
 
+def goal_choosers(goal, s, truth, r):
+    """`(choose_goal, choose_intent)` of a trial for the `goal` mode: "explicit"
+    (on /remote/goal), "intent" (on the link, with the heartbeat) or "inferred"
+    (neither)."""
+    chooser = explicit_goal(s, truth, r)
+    return (chooser if goal == "explicit" else None, chooser if goal == "intent" else None)
+
+
 def demo(out, seed=1, domain_id=42, profile=None, learn_mode="stream", phases=(0.5, 0.5, 0.5),
          goal="explicit", command=None, quiet=False):
     """The story in one run; returns the report summary. `goal`: "explicit" (the
@@ -152,8 +160,9 @@ def evaluate(out, trials=10, seed=1, domain_id=43, profile=None, learn_mode="str
         order = [r for _ in range(trials) for r in report.RECEPTACLES]
         for n, r in enumerate(order, 1):
             phase = float(rng.uniform(*phases))
-            chooser = explicit_goal(s, truth, r) if goal == "explicit" else None
-            rec = s.trial(r, rng, phase, label="evaluation", choose_goal=chooser)
+            chooser, intent = goal_choosers(goal, s, truth, r)
+            rec = s.trial(r, rng, phase, label="evaluation", choose_goal=chooser,
+                          choose_intent=intent)
             say_trial(s, rec, truth, n, len(order))
         s.engage(kin.NEUTRAL)
     return build_report(out)

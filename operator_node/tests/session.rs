@@ -515,3 +515,31 @@ fn unstamped_joint_states_use_the_receive_time() {
     assert_eq!(s.last_demonstration.unwrap().samples, 201);
     assert_eq!(s.dropped(DropReason::StaleStamp), 41);
 }
+
+/// `/operator/goal` (issue 12): only an end state of the model now is taken;
+/// the intent names the revision published last, so the remote can check it
+/// against the model it holds; −1 clears it.
+#[test]
+fn the_declared_goal_becomes_the_heartbeats_intent() {
+    let mut d = Driver::new(settings(|c| c.segmentation_enabled = false));
+    assert!(d.session.handle_goal(0).is_err(), "no model yet");
+    assert_eq!(d.session.intent(), None);
+    record(&mut d, &stamps(MOTION_SECONDS, 0.01, 0.0, 0), 10 * SEC);
+    d.advance_to(d.now + 2 * SEC);
+    let model = d.session.model().unwrap();
+    let ends = model.end_states();
+    let end = ends[0];
+    let not_end = (0..model.state_count()).find(|s| !ends.contains(s)).unwrap();
+    let e = d.session.handle_goal(not_end as i32).unwrap_err();
+    assert!(e.contains("not an end state"), "{e}");
+    assert!(d.session.handle_goal(-7).is_err());
+    assert_eq!(d.session.intent(), None, "a refused goal changes nothing");
+    assert_eq!(d.session.handle_goal(end as i32), Ok(Some(end)));
+    let published = d.publications().last().unwrap().1.revision;
+    let intent = d.session.intent().unwrap();
+    assert_eq!(intent.state as usize, end);
+    assert_eq!(intent.revision, published);
+    assert_eq!(intent.probability, 1.0);
+    assert_eq!(d.session.handle_goal(-1), Ok(None));
+    assert_eq!(d.session.intent(), None);
+}
