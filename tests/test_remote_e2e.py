@@ -257,6 +257,10 @@ def test_hotstab_finishes_alone_within_1cm(domain_id, hotstab_model, receptacle)
     try:
         world.model_writer.write(model_message(model))
         world.wait_status(lambda s: s.revision == model["revision"], 30)
+        # The operator's intent rides on the heartbeat (as operator_node sends a
+        # goal declared on /operator/goal): the remote commits to it at the drop.
+        goal = end_states_to(model, ends, receptacle)[0]
+        world.heartbeat.frame_id = f"operator/{model['revision']},{goal},1"
         world.heartbeat.start()
         world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_TELEOP, 10)
         sent = play(world, demo.q, demo.dt, hold_first=1.5, stop_index=stop_index)
@@ -309,6 +313,8 @@ def test_hotstab_finishes_alone_within_1cm(domain_id, hotstab_model, receptacle)
     assert e2e_latency <= TIMEOUT + PERIOD + 0.1, result
     assert np.mean(gaps) < 0.01 and np.max(gaps) < 0.04, result
     assert error_cm < 1.0, result
+    assert s_auto.goal_state == goal and s_auto.goal_explicit, result
+    assert "operator's intent" in s_auto.reason, s_auto.reason
 
 
 def end_states_to(model, ends, receptacle):

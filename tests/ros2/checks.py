@@ -627,13 +627,23 @@ def check_story_learning(story, demos):
 
 def check_story_link_drop(story, demo, drop_at=0.8):
     """Teleoperate a new motion, the right arm following the mirrored left arm;
-    the operator dies at 80 % of the reach: remote_node finishes autonomously and
-    holds at the receptacle."""
+    the operator's console has declared the goal (`ros2 topic pub /operator/goal`,
+    the end state nearest the motion's receptacle), which operator_node sends on
+    as the intent in its heartbeat; the operator dies at 80 % of the reach:
+    remote_node finishes autonomously at that goal and holds at the receptacle."""
     import numpy as np
     from world import kinematics as kin
     peer, op = story["peer"], story["op"]
     wait_until(lambda: any(m.revision == story["model"]["revision"]
                            for m in peer.status_since(0)), 20, "the remote to use the model")
+    model = story["model"]
+    end_tip = kin.fk(np.array(demo.q[-1]), "left")
+    ends = [g for g, tau in enumerate(model["end_probabilities"]) if tau > 0]
+    goal = min(ends, key=lambda g: float(np.linalg.norm(
+        kin.fk(np.array(model["means"][g]), "left") - end_tip)))
+    ros2("topic", "pub", "-w", "1", "-t", "3", "-r", "10", "/operator/goal",
+         "std_msgs/msg/Int32", "{data: %d}" % goal)
+    wait_until(lambda: "operator goal declared" in op.text(), 10, "the operator to take the goal")
     move_to(peer, demo.q[0], seconds=2.0)
     t0 = time.monotonic()
     play(peer, demo.q[: int(len(demo.q) * drop_at)])
@@ -645,6 +655,8 @@ def check_story_link_drop(story, demo, drop_at=0.8):
                "MODE_AUTONOMOUS after the heartbeat stopped")
     wait_until(lambda: any(m.mode == 3 for m in peer.status_since(t_drop)), 40,
                "MODE_HOLD: the autonomous motion settled")
+    reasons = [m.reason for m in peer.status_since(t_drop) if m.mode in (2, 3)]
+    assert any("operator's intent" in r for r in reasons), reasons[-3:]
     right = np.array(sim_record(story["record"])[-1]["right"])
     target = kin.fk(kin.mirror(np.array(demo.q[-1])), "right")
     tip = kin.fk(right, "right")
