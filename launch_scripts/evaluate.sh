@@ -6,9 +6,11 @@
 # the demonstrations' spread, successes within 1 cm; in out/evaluate/.
 #
 # As in the paper (Sec. VI-A: "for each target receptacle, we sample 10 motions"),
-# the remote is told the target receptacle; --goal inferred makes it infer the goal
-# from its own motion instead.
+# the remote is told the target receptacle; --goal intent sends it as the operator's
+# intent with the heartbeat instead; --goal inferred makes the remote infer it from
+# its own motion (committing only when sure, else waiting at the branch point).
 #
-#   launch_scripts/evaluate.sh [--trials N] [--seed N] [--out DIR] [--goal explicit|inferred]
+#   launch_scripts/evaluate.sh [--trials N] [--seed N] [--out DIR] [--goal explicit|intent|inferred]
+#                              [--phases LO HI]
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 run_scenario evaluate "$@"
