@@ -529,7 +529,9 @@ fn the_declared_goal_becomes_the_heartbeats_intent() {
     let model = d.session.model().unwrap();
     let ends = model.end_states();
     let end = ends[0];
-    let not_end = (0..model.state_count()).find(|s| !ends.contains(s)).unwrap();
+    let not_end = (0..model.state_count())
+        .find(|s| !ends.contains(s))
+        .unwrap();
     let e = d.session.handle_goal(not_end as i32).unwrap_err();
     assert!(e.contains("not an end state"), "{e}");
     assert!(d.session.handle_goal(-7).is_err());

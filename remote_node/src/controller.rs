@@ -879,9 +879,6 @@ impl RemoteController {
                 .unwrap_or(GoalRequest::Infer),
         };
         // In teleop the belief is shown whatever its probability.
-        self.belief = match crate::autonomy::decide(request, &posterior, 0.0) {
-            Ok(belief) => Some(belief),
-            Err(_) => None,
-        };
+        self.belief = crate::autonomy::decide(request, &posterior, 0.0).ok();
     }
 }

@@ -303,8 +303,8 @@ proptest! {
             }
         }
         for w in o.commands.windows(2) {
-            for i in 0..7 {
-                prop_assert!((w[1][i] - w[0][i]).abs() <= limits.velocity()[i] * 0.01 + 1e-9);
+            for ((a, b), v) in w[0].iter().zip(&w[1]).zip(limits.velocity()) {
+                prop_assert!((b - a).abs() <= v * 0.01 + 1e-9);
             }
         }
     }
