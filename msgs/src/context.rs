@@ -3,7 +3,8 @@
 //! `ros2_client::Context::new()` always joins domain 0 and reads no environment, so
 //! both nodes honour `ROS_DOMAIN_ID` through here.
 
-use ros2_client::{Context, ContextOptions};
+use ros2_client::dds::rustdds::DomainParticipant;
+use ros2_client::Context;
 use thiserror::Error;
 
 /// Largest domain id DDS can map to UDP ports (RTPS 2.x port formula
@@ -58,9 +59,18 @@ pub fn domain_id_from_env() -> Result<u16, DomainIdError> {
     }
 }
 
-/// A ros2-client `Context` (one DDS participant) on `domain_id`.
+/// A ros2-client `Context` (one DDS participant) on `domain_id`, whose readers
+/// and writers announce their ROS 2 type hash as Jazzy's do
+/// ([`crate::type_hash`]): the participant is made here, told the hashes, then
+/// given to ros2-client (`ContextOptions` without security makes the same one).
 pub fn context_for_domain(domain_id: u16) -> ros2_client::CreateResult<Context> {
-    Context::with_options(ContextOptions::new().domain_id(domain_id))
+    let participant = DomainParticipant::new(domain_id)?;
+    crate::type_hash::announce_type_hashes(&participant).map_err(|e| {
+        ros2_client::CreateError::Internal {
+            reason: e.to_string(),
+        }
+    })?;
+    Context::from_domain_participant(participant)
 }
 
 /// Why [`context_from_env`] failed.

@@ -15,6 +15,8 @@
 //! - [`qos`]: the QoS profiles (ROS default, latched, sensor, command).
 //! - [`context`]: `ROS_DOMAIN_ID` and a `Context` for a domain id.
 //! - [`topics`]: default topic names.
+//! - [`type_hash`]: ROS 2 type hashes (RIHS01) and the USER_DATA that announces
+//!   them, as Jazzy's RMWs do.
 //! - [`wire`]: the CDR bytes ros2-client puts on the wire, for tests and sizes.
 //!
 //! # Sources
@@ -35,6 +37,7 @@ pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod topics;
 pub mod trajectory_msgs;
+pub mod type_hash;
 pub mod wire;
 
 pub use baxter_core_msgs::JointCommand;

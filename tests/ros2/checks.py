@@ -302,6 +302,91 @@ def check_topic_info():
     assert "/remote/status [hsmm_msgs/msg/RemoteStatus]" in types, types
 
 
+OUR_NODES = ("operator_node", "remote_node", "remote_node_models")
+
+
+def generated_hash(type_name):
+    """The RIHS01 hash rosidl generated for `pkg/msg/Type` (or `pkg/srv/X_Request`):
+    colcon's build of hsmm_msgs / baxter_core_msgs, or the ROS 2 install's."""
+    from ament_index_python.packages import get_package_share_directory
+    pkg, kind, name = type_name.split("/")
+    base = re.sub(r"_(Request|Response)$", "", name) if kind == "srv" else name
+    path = Path(get_package_share_directory(pkg)) / kind / f"{base}.json"
+    for h in json.loads(path.read_text())["type_hashes"]:
+        if h["type_name"] == type_name:
+            return h["hash_string"]
+    raise AssertionError(f"{type_name} not in {path}")
+
+
+def endpoints(node, topic, no_mangle=False):
+    return (node.get_publishers_info_by_topic(topic, no_mangle)
+            + node.get_subscriptions_info_by_topic(topic, no_mangle))
+
+
+def check_type_hashes(peer):
+    """Every reader and writer of our nodes announces the type hash rosidl generated for
+    its type (topics, services' request/reply, parameter services, /rosout), the same
+    as rclpy's endpoints of the type built by colcon."""
+    node = peer.node
+    ours, compared, bad = 0, 0, []
+    topics = node.get_topic_names_and_types()
+    for topic, _ in topics:
+        infos = endpoints(node, topic)
+        theirs = {str(i.topic_type): str(i.topic_type_hash) for i in infos
+                  if i.node_name not in OUR_NODES}
+        for i in infos:
+            if i.node_name not in OUR_NODES:
+                continue
+            ours += 1
+            got, want = str(i.topic_type_hash), generated_hash(str(i.topic_type))
+            if got != want:
+                bad.append(f"{i.node_name} {topic} {i.topic_type}: {got} != {want}")
+            if str(i.topic_type) in theirs:
+                compared += 1
+                if got != theirs[str(i.topic_type)]:
+                    bad.append(f"{i.node_name} {topic}: {got} != rclpy's "
+                               f"{theirs[str(i.topic_type)]}")
+    # Services: their request and reply endpoints, by DDS topic name.
+    services = 0
+    for name, types in node.get_service_names_and_types():
+        owner = name.split("/")[1] if name.count("/") >= 2 else ""
+        if owner not in OUR_NODES:
+            continue
+        srv = types[0]
+        for dds, part in ((f"rq{name}Request", "Request"), (f"rr{name}Reply", "Response")):
+            infos = [i for i in endpoints(node, dds, True) if i.node_name in OUR_NODES]
+            assert infos, f"no endpoint of {dds}"
+            for i in infos:
+                services += 1
+                want = generated_hash(f"{srv}_{part}")
+                if str(i.topic_type_hash) != want:
+                    bad.append(f"{i.node_name} {dds}: {i.topic_type_hash} != {want}")
+    assert not bad, "\n".join(bad)
+    assert ours >= 15 and compared >= 2 and services >= 24, (ours, compared, services)
+    print(f"     {ours} topic endpoints ({compared} also against rclpy's) and "
+          f"{services} service endpoints announce the generated hash")
+
+
+TYPE_HASH_WARNING = "Failed to parse type hash"
+
+
+def check_no_type_hash_warnings():
+    """The CLI (without the daemon, so the warnings would be its own) discovers our
+    endpoints and warns about none of them."""
+    calls = [("topic", "list", "-t", "--no-daemon"), ("node", "list", "--no-daemon"),
+             ("node", "info", "/operator_node", "--no-daemon"),
+             ("node", "info", "/remote_node", "--no-daemon"),
+             ("service", "list", "--no-daemon"), ("topic", "info", "-v", "/hsmm/model")]
+    for args in calls:
+        p = subprocess.run(["ros2", *args], capture_output=True, text=True, timeout=60)
+        out = p.stdout + p.stderr
+        assert p.returncode == 0, (args, out[-600:])
+        assert TYPE_HASH_WARNING not in out, (args, [
+            ln for ln in out.splitlines() if TYPE_HASH_WARNING in ln][:3])
+        # The call did see our nodes (so it would have warned).
+        assert re.search(r"operator_node|remote_node|/hsmm/model", out), (args, out[-600:])
+
+
 def publish_demo(q, times=3):
     ros2("topic", "pub", "-w", "1", "-t", times, "-r", "10", "/operator/demonstration",
          "trajectory_msgs/msg/JointTrajectory", trajectory_yaml(q), timeout=60)
@@ -491,9 +576,7 @@ class Peer:
         from rcl_interfaces.msg import Log
         from hsmm_msgs.msg import RemoteStatus
         from baxter_core_msgs.msg import JointCommand
-        # Jazzy's rmw warns about every endpoint without a type hash (ours announce
-        # none yet): keep this process's own output readable.
-        rclpy.init(args=["--ros-args", "--log-level", "rmw_cyclonedds_cpp:=error"])
+        rclpy.init()
         self.rclpy = rclpy
         self.node = rclpy.create_node("tier_peer")
         self.lock = threading.Lock()
@@ -779,6 +862,9 @@ def main():
         tier.check("ros2 node list", check_node_list)
         tier.check("ros2 node info", check_node_info)
         tier.check("ros2 topic info -v (QoS)", check_topic_info)
+        tier.check("type hashes announced = colcon's (topics, services)", check_type_hashes,
+                   peer)
+        tier.check("no 'Failed to parse type hash' from the CLI", check_no_type_hash_warnings)
         tier.check("ros2 topic pub demonstration = hsmm learn (1)", check_pub_demonstrations,
                    op, demos[:1], work)
         tier.check("late joiner ros2 topic echo --once /hsmm/model (1 revision)",
