@@ -314,6 +314,8 @@ async fn serve(
     })
     .context("cannot start the model saver thread")?;
     let mut calls = pin!(triggers.calls());
+    // Messages refused because they did not decode (truncated, malformed).
+    let mut undecodable = 0u64;
     let mut link = Link {
         model_pub,
         heartbeat_pub,
@@ -349,11 +351,11 @@ async fn serve(
         tokio::select! {
             Some(r) = states.next() => match r {
                 Ok((msg, _)) => session.handle_joint_state_at(now(), Time::now().to_nanos(), &msg),
-                Err(e) => warn!("joint state not decoded: {e}"),
+                Err(e) => refuse_undecodable(&mut undecodable, "joint state", &topics.joint_states, e),
             },
             Some(r) = recording.next() => match r {
                 Ok((msg, _)) => session.handle_recording(now(), msg.data),
-                Err(e) => warn!("recording message not decoded: {e}"),
+                Err(e) => refuse_undecodable(&mut undecodable, "recording message", &topics.recording, e),
             },
             Some(r) = demos.next() => match r {
                 Ok((msg, info)) => {
@@ -372,7 +374,7 @@ async fn serve(
                         let _ = session.handle_trajectory(now(), &msg);
                     }
                 }
-                Err(e) => warn!("trajectory not decoded: {e}"),
+                Err(e) => refuse_undecodable(&mut undecodable, "trajectory", &topics.demonstration, e),
             },
             Some(done) = saved.recv() => link.saved(&mut session, done),
             Some(call) = calls.next() => {
@@ -420,9 +422,19 @@ async fn serve(
         publications = s.publications,
         models_sent = link.models_sent,
         saves = s.saves,
+        undecodable,
         "stopped"
     );
     Ok(())
+}
+
+/// A message whose payload did not decode (truncated, malformed) is refused:
+/// counted, and logged with its topic (the 1st, 2nd, 4th, 8th, ... time).
+fn refuse_undecodable(count: &mut u64, what: &str, topic: &str, e: impl std::fmt::Display) {
+    *count += 1;
+    if count.is_power_of_two() {
+        warn!(topic, refused = *count, "{what} not decoded, refused: {e}");
+    }
 }
 
 /// The outputs' side: publishers and the model file.

@@ -34,6 +34,9 @@ struct Stats {
     max_iteration_cpu: u64,
     /// Joint states and teleop commands dropped for their stamp.
     bad_stamps: u64,
+    /// Messages refused because their payload did not decode (truncated,
+    /// malformed), on any topic.
+    undecodable: u64,
 }
 
 /// Runs the node until Ctrl-C / SIGTERM.
@@ -161,8 +164,9 @@ pub async fn serve(
                     }
                 }
                 Err(e) => {
+                    stats.undecodable += 1;
                     if let Some(n) = warnings.allow("joint_state_decode", now()) {
-                        warn!(held_back = n, "joint state not decoded: {e}");
+                        warn!(held_back = n, topic = %params.joint_states_topic, "joint state not decoded, refused: {e}");
                     }
                 }
             },
@@ -178,8 +182,9 @@ pub async fn serve(
                     }
                 }
                 Err(e) => {
+                    stats.undecodable += 1;
                     if let Some(n) = warnings.allow("teleop_decode", now()) {
-                        warn!(held_back = n, "teleop command not decoded: {e}");
+                        warn!(held_back = n, topic = %params.teleop_command_topic, "teleop command not decoded, refused: {e}");
                     }
                 }
             },
@@ -193,8 +198,9 @@ pub async fn serve(
                     }
                 }
                 Err(e) => {
+                    stats.undecodable += 1;
                     if let Some(n) = warnings.allow("heartbeat_decode", now()) {
-                        warn!(held_back = n, "heartbeat not decoded: {e}");
+                        warn!(held_back = n, topic = %params.heartbeat_topic, "heartbeat not decoded, refused: {e}");
                     }
                 }
             },
@@ -210,8 +216,9 @@ pub async fn serve(
                 }
                 Err(e) => {
                     stats.models_rejected += 1;
+                    stats.undecodable += 1;
                     if let Some(n) = warnings.allow("model_decode", now()) {
-                        warn!(held_back = n, "model message not decoded: {e}");
+                        warn!(held_back = n, topic = %params.model_topic, "model message not decoded, refused: {e}");
                     }
                 }
             },
@@ -263,8 +270,9 @@ pub async fn serve(
                     }
                 },
                 Err(e) => {
+                    stats.undecodable += 1;
                     if let Some(n) = warnings.allow("goal_decode", now()) {
-                        warn!(held_back = n, "goal not decoded: {e}");
+                        warn!(held_back = n, topic = %params.goal_topic, "goal not decoded, refused: {e}");
                     }
                 }
             },
@@ -295,6 +303,7 @@ pub async fn serve(
         models_rejected = stats.models_rejected,
         foreign_heartbeats = stats.foreign_heartbeats,
         bad_stamps = stats.bad_stamps,
+        undecodable = stats.undecodable,
         max_tick_late_ms = stats.max_tick_late as f64 * 1e-6,
         late_ticks = stats.late_ticks,
         max_iteration_cpu_ms = stats.max_iteration_cpu as f64 * 1e-6,
