@@ -576,7 +576,10 @@ class Peer:
         from rcl_interfaces.msg import Log
         from hsmm_msgs.msg import RemoteStatus
         from baxter_core_msgs.msg import JointCommand
-        rclpy.init()
+        # The tests' Cyclone DDS Python simulator (launch with_sim:=true) announces no
+        # type hash: keep this process's output readable. Our nodes' hashes are
+        # checked through the CLI (check_no_type_hash_warnings).
+        rclpy.init(args=["--ros-args", "--log-level", "rmw_cyclonedds_cpp:=error"])
         self.rclpy = rclpy
         self.node = rclpy.create_node("tier_peer")
         self.lock = threading.Lock()
