@@ -569,6 +569,28 @@ mod tests {
         assert!(parse_msg("p/msg/T", "float64").is_err());
     }
 
+    // Every wire type of this crate has a hash (the nodes' endpoints use them).
+    #[test]
+    fn every_message_type_of_this_crate_is_hashed() {
+        use crate::*;
+        for name in [
+            Time::ros_name(),
+            Duration::ros_name(),
+            Header::ros_name(),
+            Bool::ros_name(),
+            Int32::ros_name(),
+            JointState::ros_name(),
+            JointTrajectory::ros_name(),
+            JointTrajectoryPoint::ros_name(),
+            JointCommand::ros_name(),
+            HsmmModel::ros_name(),
+            RemoteStatus::ros_name(),
+        ] {
+            assert!(type_hash(&name).is_ok(), "{name}");
+        }
+        assert!(type_hash("std_msgs/msg/String").is_err());
+    }
+
     #[test]
     fn dds_names() {
         assert_eq!(

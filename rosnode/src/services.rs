@@ -74,6 +74,9 @@ where
         reason,
     };
     let parsed = Name::parse(&full).map_err(|e| err(format!("{e:?}")))?;
+    for part in ["Request", "Response"] {
+        crate::topics::warn_without_type_hash(&format!("{package}/srv/{service_type}_{part}"));
+    }
     node.create_server(
         ServiceMapping::Cyclone,
         &parsed,

@@ -33,6 +33,7 @@ fn topic<M: RosMessage>(
         reason,
     };
     let parsed = Name::parse(name).map_err(|e| err("topic name", format!("{e:?}")))?;
+    warn_without_type_hash(&M::ros_name());
     node.create_topic(&parsed, M::type_name(), profile)
         .map_err(|e| err("topic", e.to_string()))
 }
@@ -65,4 +66,13 @@ pub fn subscription<M: RosMessage + serde::de::DeserializeOwned + 'static>(
             topic: name.to_string(),
             reason: e.to_string(),
         })
+}
+
+/// Our endpoints announce their ROS 2 type hash ([`msgs::type_hash`]); a type that
+/// has no definition there would make every `ros2` call warn about it, so say so
+/// at once (`type_name` as `pkg/msg/Type` or `pkg/srv/Service_Request`).
+pub(crate) fn warn_without_type_hash(type_name: &str) {
+    if let Err(e) = msgs::type_hash::type_hash(type_name) {
+        tracing::warn!("{e}: its endpoints announce no type hash (add it to msgs::type_hash)");
+    }
 }
