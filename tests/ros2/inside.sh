@@ -28,5 +28,9 @@ end=$(date +%s%N)
 if [ "$rc" = 0 ]; then
     set +u; source "$ws/install/setup.bash"; set -u
 fi
-exec python3 tests/ros2/checks.py --colcon-rc "$rc" --colcon-ms "$(( (end - start) / 1000000 ))" \
-    --colcon-log "$ws/colcon.log" "$@"
+# Not exec: the EXIT trap above must run to stop this namespace's ros2 daemon
+# (which would otherwise outlive the tier, one per run).
+status=0
+python3 tests/ros2/checks.py --colcon-rc "$rc" --colcon-ms "$(( (end - start) / 1000000 ))" \
+    --colcon-log "$ws/colcon.log" "$@" || status=$?
+exit "$status"
