@@ -221,6 +221,9 @@ fn env_list(key: &str, default: &str) -> Vec<f64> {
 /// GOAL_EVAL_DIR=/tmp/ge GOAL_WEIGHTS=1,0.1,0.05 GOAL_WINDOWS=1 GOAL_CONFIDENCES=0.9 \
 ///   cargo test --release -p remote_node --test goal_accuracy goal_calibration -- --ignored --nocapture
 /// ```
+///
+/// With `GOAL_CALIBRATION_OUT=F` the same figures are written to `F` as JSON
+/// (`launch_scripts/reliability.py` draws the reliability diagram from it).
 #[test]
 #[ignore = "needs GOAL_EVAL_DIR (tests/data/make_goal_eval.py); minutes"]
 fn goal_calibration() {
@@ -256,6 +259,7 @@ fn goal_calibration() {
             (prepared, model)
         })
         .collect();
+    let mut json = Vec::new();
     for &window in &windows {
         for &weight in &weights {
             // (top probability, right) per phase.
@@ -297,6 +301,7 @@ fn goal_calibration() {
             );
             println!("| top goal probability | cases | mean predicted | right |");
             println!("|---|---|---|---|");
+            let mut bins = Vec::new();
             for b in BINS.windows(2) {
                 let inside: Vec<&(f64, bool)> = all
                     .iter()
@@ -307,6 +312,10 @@ fn goal_calibration() {
                 }
                 let mean = inside.iter().map(|(p, _)| p).sum::<f64>() / inside.len() as f64;
                 let right = inside.iter().filter(|(_, r)| *r).count();
+                bins.push(serde_json::json!({
+                    "lo": b[0], "hi": b[1].min(1.0), "cases": inside.len(),
+                    "mean_predicted": mean, "right": right,
+                }));
                 println!(
                     "| [{:.2}, {:.2}) | {} | {mean:.3} | {right} ({:.0} %) |",
                     b[0],
@@ -315,6 +324,10 @@ fn goal_calibration() {
                     100.0 * right as f64 / inside.len() as f64
                 );
             }
+            json.push(serde_json::json!({
+                "goal_window": window, "goal_evidence_weight": weight,
+                "cases": all.len(), "brier": brier, "bins": bins,
+            }));
             for &theta in &thresholds {
                 println!("goal_confidence {theta}: committed right / committed wrong / waited, by drop phase");
                 print!("|");
@@ -336,5 +349,9 @@ fn goal_calibration() {
                 println!(" {r_all}/{w_all}/{h_all} |");
             }
         }
+    }
+    if let Ok(path) = std::env::var("GOAL_CALIBRATION_OUT") {
+        let text = serde_json::to_string_pretty(&json).unwrap();
+        std::fs::write(&path, text).expect("GOAL_CALIBRATION_OUT: cannot write");
     }
 }
