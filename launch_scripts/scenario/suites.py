@@ -247,11 +247,13 @@ def flap_trial(s, rng, receptacle, hz, label, start_phase=0.25, end_phase=0.7):
     s.demonstrator.stream(d.q[ka:kb + 1], d.dt)
     s.heartbeat.wait_flap(10)
     t_drop = s.heartbeat.switches[-1]["mono_ns"]
-    t_auto, st = s.monitor.wait_status(lambda x: x.mode == AUTONOMOUS, s.heartbeat_timeout + 5,
-                                       since_ns=t_drop)
+    t_auto, st = s.monitor.wait_status(lambda x: x.mode in (AUTONOMOUS, HOLD),
+                                       s.heartbeat_timeout + 5, since_ns=t_drop)
     t_hold, _ = s.monitor.wait_status(lambda x: x.mode == HOLD, 40, since_ns=t_auto or t_drop)
     time.sleep(0.3)
     q_end = s.monitor.joints("right")
+    _, last = s.monitor.last_status()
+    reason = str(getattr(last, "reason", "")) if last is not None else ""
     sts = _statuses_between(s, t_start, t_drop)
     modes = [int(x.mode) for _, x in sts]
     changes = sum(1 for a, b in zip(modes, modes[1:]) if a != b)
@@ -264,6 +266,7 @@ def flap_trial(s, rng, receptacle, hz, label, start_phase=0.25, end_phase=0.7):
                    goal_probability=float(st.goal_probability) if st else 0.0,
                    q_end=q_end.tolist(), tip_end=kin.fk(q_end, "right").tolist(),
                    latency_s=None if t_auto is None else (t_auto - t_drop) / 1e9,
+                   reason=reason, waited=reason.startswith("goal uncertain"),
                    mode_changes_while_flapping=changes,
                    autonomous_while_flapping=AUTONOMOUS in modes,
                    heartbeat_offs=sum(1 for x in s.heartbeat.switches[n_switch0:]
@@ -490,6 +493,8 @@ def fault_sections(run, summary, truth, trials):
     pct = metrics.percentiles(lat)
     ok = [t for t in drops if t.get("success")]
     some = [t for t in drops if t.get("at_some_receptacle") and t.get("finished")]
+    wrong = [t for t in drops if report.outcome_of(t) == "wrong"]
+    waited = [t for t in drops if report.outcome_of(t) == "waited"]
     by_phase = []
     for lo, hi in ((0.0, 0.2), (0.2, 0.4), (0.4, 0.6), (0.6, 0.8), (0.8, 1.01)):
         sel = [t for t in drops if lo <= t["phase"] < hi]
@@ -502,8 +507,9 @@ def fault_sections(run, summary, truth, trials):
                       for b in by_phase)
     sections.append({"title": "Link drops at random phases", "text": (
         f"{len(drops)} drops, phase uniform over the whole reach. **{len(ok)}/{len(drops)}** "
-        f"ended within 1 cm of the receptacle the motion was heading for, {len(some)} at "
-        f"*some* receptacle. By phase: {rows}.\n\n"
+        f"ended within 1 cm of the receptacle the motion was heading for, "
+        f"**{len(wrong)} at another receptacle**, {len(waited)} waited with the goal "
+        f"uncertain (the goal is inferred; no intent on the link). By phase: {rows}.\n\n"
         f"Switch latency (heartbeat tool's switch log → first `/remote/status` in mode "
         f"autonomous, both CLOCK_MONOTONIC; the heartbeat timeout is {timeout_ms:.0f} ms): "
         f"p50 **{pct['p50']:.0f} ms**, p99 **{pct['p99']:.0f} ms**, max **{pct['max']:.0f} ms** "
@@ -511,6 +517,7 @@ def fault_sections(run, summary, truth, trials):
         "figures": [(figs["latency"], "switch latency distribution"),
                     (figs["phase"], "end-point error against the drop phase")]})
     checks.append((f"every drop switched to autonomous", pct["n"] == len(drops)))
+    checks.append(("no drop finished at a wrong receptacle", not wrong))
 
     flaps = [t for t in trials if str(t.get("label", "")).startswith("flap")]
     if flaps:
@@ -532,8 +539,9 @@ def fault_sections(run, summary, truth, trials):
                                  for t in flaps], [], title="Flapping heartbeat: link and remote mode")
         sections.append({"title": "Flapping heartbeat", "text": "\n".join(lines),
                          "figures": [(figs["flap"], "heartbeat (dark) and the remote's mode while flapping")]})
-        checks.append(("every flapping trial finished at its receptacle",
-                       all(t.get("success") for t in flaps)))
+        checks.append(("every flapping trial finished at its receptacle or waited "
+                       "(goal uncertain), none at another",
+                       all(report.outcome_of(t) in ("intended", "waited") for t in flaps)))
 
     restarts = run.of_kind("operator_restart")
     if restarts:
