@@ -31,7 +31,7 @@ def main(argv=None):
     args = p.parse_args(argv)
 
     panels = len(args.skill)
-    c = Canvas(360 * panels + 40, 400, title="Goal probability at the switch vs. how often it was right")
+    c = Canvas(360 * panels + 40, 430, title="Goal probability at the switch vs. how often it was right")
     for n, (name, path) in enumerate(args.skill):
         runs = json.loads(Path(path).read_text())
         ax = Axes(c, (60 + 360 * n, 50, 300, 290), xlim=(0, 1), ylim=(0, 1),
@@ -53,7 +53,7 @@ def main(argv=None):
                           fill_opacity=0.8)
             legend.append((f"weight {weight:g} (Brier {run['brier']:.3f}, "
                            f"{run['cases']} cases)", color, "dot"))
-        c.legend(70 + 360 * n, 372, legend, size=10)
+        c.legend(70 + 360 * n, 400, legend, size=10)
     c.save(args.out)
     print(args.out)
 

@@ -423,7 +423,11 @@ impl Plan {
         } else {
             goal_window
         };
-        let posterior = goal_posterior(&model, goal_window, settings.goal_evidence_weight)?;
+        // The operator's intent carries its own probability: no estimate needed.
+        let posterior = match request {
+            GoalRequest::Intent { .. } => Vec::new(),
+            _ => goal_posterior(&model, goal_window, settings.goal_evidence_weight)?,
+        };
         let dt = model.model.dt;
         // Bounded by construction: at most max_plan_steps, and a deterministic
         // plan (a forward-variable step each) at most what fits in max_loop_work.
