@@ -43,6 +43,7 @@ operator_node:
       joint_states: /robot/joint_states        # sensor_msgs/JointState, in
       recording: /operator/recording           # std_msgs/Bool, in: the recording gate
       goal: /operator/goal                     # std_msgs/Int32, in: the declared goal (-1: none)
+      goal_name: /operator/goal_name           # std_msgs/String, in: the goal by name (a new name names the next demonstration's end)
       demonstration: /operator/demonstration   # trajectory_msgs/JointTrajectory, in
       model: /hsmm/model                       # hsmm_msgs/HsmmModel, out, latched
       heartbeat: /teleop/heartbeat             # std_msgs/Header, out

@@ -120,4 +120,5 @@ remote_node:
       heartbeat: /teleop/heartbeat
       teleop_command: /teleop/command
       goal: /remote/goal
+      goal_name: /remote/goal_name
       status: /remote/status

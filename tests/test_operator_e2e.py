@@ -604,15 +604,24 @@ def declared_goal_rides_on_the_heartbeat(domain):
     models = model_reader(dp)
     beats = rt.Collector(rt.reader(dp, "/teleop/heartbeat", rt.Header, rt.ros_default()))
     goal = rt.writer(dp, "/operator/goal", rt.Int32, rt.ros_default())
+    goal_name = rt.writer(dp, "/operator/goal_name", rt.String, rt.ros_default())
     sim = Sim(domain)
     node = Node(domain, work, "--fresh", "--ros-args", "-p", "segmentation.enabled:=false")
     try:
         node.wait_running()
+        # A new name before the demonstration names its end state.
+        wait_until(lambda: len(goal_name.get_matched_subscriptions()) > 0, 10, "the name reader")
+        goal_name.write(rt.String(data="A"))
+        wait_until(lambda: "new goal name" in node.text(), 5, "the pending name")
         with Demonstrator(domain) as user:
             publish_hotstab(user, demo, "jazzy", repeat=1)
             node.wait_demonstrations(1)
         model = wait_until(lambda: models.values() and models.values()[-1], 10, "the model")
         ends = [i for i, e in enumerate(model.end_probabilities) if e > 0]
+        named = [i for i, n in enumerate(model.goal_names) if n == "A"]
+        assert len(named) == 1 and named[0] in ends, list(model.goal_names)
+        saved = json.loads(Path(node.model_file).read_text())
+        assert saved["goal_names"] == list(model.goal_names)
         not_end = next(i for i in range(len(model.priors)) if i not in ends)
 
         def frames_since(t):

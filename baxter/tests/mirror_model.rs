@@ -35,6 +35,7 @@ fn model(arm: Arm) -> Model {
         duration_counts: vec![6, 6],
         duration_means: vec![20.0, 30.0],
         duration_variances: vec![4.0, 9.0],
+        goal_names: Vec::new(),
         statistics: None,
     }
 }

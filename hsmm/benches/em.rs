@@ -42,6 +42,7 @@ fn chain(k: usize) -> Model {
         duration_counts: vec![6; k],
         duration_means: vec![30.0; k],
         duration_variances: vec![25.0; k],
+        goal_names: Vec::new(),
         statistics: None,
     };
     model.validate().unwrap();

@@ -110,6 +110,7 @@ pub fn hotstab_shaped_model() -> Model {
             .collect(),
         duration_variances: vec![25.0; k],
         transitions: a.clone(),
+        goal_names: Vec::new(),
         statistics: None,
     };
     model.validate().unwrap();

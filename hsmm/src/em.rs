@@ -833,6 +833,7 @@ fn to_model(
             .collect(),
         duration_means: p.dur_mean.clone(),
         duration_variances: p.dur_var.clone(),
+        goal_names: Vec::new(),
         statistics: None,
     };
     model.validate()?;

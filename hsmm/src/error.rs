@@ -12,6 +12,9 @@ pub enum ModelError {
     /// The model has no dimension names.
     #[error("the model has no dimensions (dimension_names is empty)")]
     NoDimensions,
+    /// A goal name is not allowed.
+    #[error("goal_names[{state}]: {reason}")]
+    BadGoalName { state: usize, reason: String },
     /// A dimension name is the empty string.
     #[error("dimension_names[{index}] is empty")]
     BadDimensionName { index: usize },

@@ -18,7 +18,8 @@
 //! meant only for sampling. A model learned with the rest-aware extension
 //! ([`crate::rest`]) also has `"rest": {"lambda", "enter_speed", "leave_speed",
 //! "time_constant"}` and `"state_kinds": [K of "start" | "motion" | "rest"]`
-//! (together, and only with the statistics). Reading a file always validates the model: a file that
+//! (together, and only with the statistics). `"goal_names": [K]` (optional, `""`
+//! for an unnamed state) names end states. Reading a file always validates the model: a file that
 //! parses but describes an invalid model is an error naming the field and state.
 
 use nalgebra::{DMatrix, DVector};
@@ -67,6 +68,8 @@ pub struct ModelFile {
     rest: Option<RestParams>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     state_kinds: Option<Vec<StateKind>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    goal_names: Vec<String>,
 }
 
 /// Why a JSON document is not a model.
@@ -174,6 +177,7 @@ impl TryFrom<ModelFile> for Model {
             duration_counts: f.duration_counts,
             duration_means: f.duration_means,
             duration_variances: f.duration_variances,
+            goal_names: f.goal_names,
             statistics,
         };
         model.validate().map_err(|e| e.to_string())?;
@@ -220,6 +224,7 @@ impl From<Model> for ModelFile {
                 .and_then(|s| s.rest.as_ref())
                 .map(|r| r.params),
             state_kinds: stats.and_then(|s| s.rest).map(|r| r.kinds),
+            goal_names: m.goal_names,
         }
     }
 }

@@ -150,6 +150,8 @@ pub struct OnlineLearner {
     transition_counts: Vec<Vec<u64>>,
     /// `Some` while a demonstration is running; the inner option is the open run.
     demonstration: Option<Option<Run>>,
+    /// The state the last ended demonstration ended in.
+    last_end: Option<usize>,
     /// Scratch for `ξ_t − μ`, so that `observe` does not allocate.
     scratch: Vec<f64>,
     /// Labels samples when the rest-aware extension is on.
@@ -181,6 +183,7 @@ impl OnlineLearner {
             states: Vec::new(),
             transition_counts: Vec::new(),
             demonstration: None,
+            last_end: None,
             scratch: vec![0.0; d],
             rest: params.rest.map(|r| RestDetector::new(r, dt, d)),
         })
@@ -321,7 +324,13 @@ impl OnlineLearner {
             self.close_run(run);
             self.states[run.state].ends += 1;
             self.revision += 1;
+            self.last_end = Some(run.state);
         }
+    }
+
+    /// The state the last demonstration ended in (since this learner was made).
+    pub fn last_end_state(&self) -> Option<usize> {
+        self.last_end
     }
 
     /// Abandons the running demonstration without closing its last run (e.g. when
@@ -397,6 +406,7 @@ impl OnlineLearner {
                     }
                 })
                 .collect(),
+            goal_names: Vec::new(),
             statistics: Some(LearningStatistics {
                 state_counts: self.states.iter().map(|s| s.count).collect(),
                 start_counts: self.states.iter().map(|s| s.starts).collect(),

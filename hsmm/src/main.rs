@@ -698,6 +698,14 @@ fn describe(m: &Model, traced: &[BTreeSet<usize>]) -> String {
     let _ = writeln!(s, "initial states: {}", starts.join(", "));
     let _ = writeln!(s, "terminal states: {:?}", m.terminal_states());
     let _ = writeln!(s, "end states (goals): {:?}", m.end_states());
+    let named: Vec<String> = m
+        .end_states()
+        .into_iter()
+        .filter_map(|g| m.goal_name(g).map(|n| format!("{g} = {n}")))
+        .collect();
+    if !named.is_empty() {
+        let _ = writeln!(s, "goal names: {}", named.join(", "));
+    }
     let _ = writeln!(
         s,
         "state  prior   duration mean ± sd (steps, runs)   ends   next states (probability)"

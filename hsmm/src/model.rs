@@ -94,8 +94,21 @@ pub struct Model {
     pub duration_means: Vec<f64>,
     /// `σ²^D_i` (sample variance; 0 with fewer than two runs), steps².
     pub duration_variances: Vec<f64>,
+    /// Names the operator gave its goals: empty, or one per state — `""` for an
+    /// unnamed state; only end states are named (`A`, `B`, …: 1–32 of
+    /// `A–Z a–z 0–9 _ . -`). Not learned: the operator node keeps them.
+    pub goal_names: Vec<String>,
     /// Raw counts; present when the model came from the learner.
     pub statistics: Option<LearningStatistics>,
+}
+
+/// Whether `name` may name a goal: 1–32 characters of `A–Z a–z 0–9 _ . -`.
+pub fn valid_goal_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= 32
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'.' | b'-'))
 }
 
 impl Model {
@@ -172,6 +185,26 @@ impl Model {
         check_len("duration_means", self.duration_means.len(), k)?;
         check_len("duration_variances", self.duration_variances.len(), k)?;
         check_len("end_probabilities", self.end_probabilities.len(), k)?;
+        if !self.goal_names.is_empty() {
+            check_len("goal_names", self.goal_names.len(), k)?;
+            for (i, name) in self.goal_names.iter().enumerate() {
+                if name.is_empty() {
+                    continue;
+                }
+                if !valid_goal_name(name) {
+                    return Err(ModelError::BadGoalName {
+                        state: i,
+                        reason: "use 1-32 characters of A-Z a-z 0-9 _ . -".into(),
+                    });
+                }
+                if !(self.end_probabilities[i] > 0.0 || self.is_terminal_row(i)) {
+                    return Err(ModelError::BadGoalName {
+                        state: i,
+                        reason: "only end states can be named".into(),
+                    });
+                }
+            }
+        }
         if self.transitions.nrows() != k || self.transitions.ncols() != k {
             return Err(ModelError::Shape {
                 field: "transitions",
@@ -432,4 +465,30 @@ fn check_transition_row(i: usize, a: &DMatrix<f64>) -> Result<(), ModelError> {
         return Err(ModelError::BadTransitionRow { state: i, sum });
     }
     Ok(())
+}
+
+impl Model {
+    /// Whether row `i` of the transitions is all zero (a terminal state), for
+    /// validation before the end probabilities are known to be consistent.
+    fn is_terminal_row(&self, i: usize) -> bool {
+        i < self.transitions.nrows() && self.transitions.row(i).iter().all(|&a| a == 0.0)
+    }
+
+    /// The end states named `name` ([`Model::goal_names`]), lowest first.
+    pub fn goal_states_named(&self, name: &str) -> Vec<usize> {
+        self.goal_names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.as_str() == name && !name.is_empty())
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    /// The name of state `i`, if it has one.
+    pub fn goal_name(&self, i: usize) -> Option<&str> {
+        self.goal_names
+            .get(i)
+            .map(String::as_str)
+            .filter(|n| !n.is_empty())
+    }
 }

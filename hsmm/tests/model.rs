@@ -255,3 +255,44 @@ fn json_reader_rejects_bad_files() {
     assert!(Model::from_json("{\"format\": ").is_err());
     assert!(Model::from_json("").is_err());
 }
+
+/// Goal names (issue 12): only end states, 1–32 of `A–Z a–z 0–9 _ . -`, none or
+/// one per state; kept by the file format, absent from files without names.
+#[test]
+fn goal_names_are_checked_and_kept_by_the_file() {
+    let base = common::chain_model(4, true); // end states 3 and 4
+    let ends = base.end_states();
+    let k = base.state_count();
+    let mut named = base.clone();
+    named.goal_names = vec![String::new(); k];
+    named.goal_names[ends[0]] = "A".into();
+    named.goal_names[ends[1]] = "receptacle-B.2".into();
+    named.validate().unwrap();
+    let back = Model::from_json(&named.to_json()).unwrap();
+    assert_eq!(back.goal_names, named.goal_names);
+    assert_eq!(back.goal_states_named("A"), vec![ends[0]]);
+    assert_eq!(back.goal_name(ends[1]), Some("receptacle-B.2"));
+    assert!(!base.to_json().contains("goal_names"));
+    for (edit, what) in [
+        (
+            Box::new(|m: &mut Model| m.goal_names = vec!["A".into()]) as Box<dyn Fn(&mut Model)>,
+            "length",
+        ),
+        (
+            Box::new(|m: &mut Model| m.goal_names[0] = "A".into()),
+            "not an end state",
+        ),
+        (
+            Box::new(|m: &mut Model| m.goal_names[3] = "A;B".into()),
+            "character",
+        ),
+        (
+            Box::new(|m: &mut Model| m.goal_names[3] = "x".repeat(33)),
+            "too long",
+        ),
+    ] {
+        let mut m = named.clone();
+        edit(&mut m);
+        assert!(m.validate().is_err(), "{what}");
+    }
+}

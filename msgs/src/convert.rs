@@ -111,6 +111,7 @@ pub fn model_to_message(model: &Model, stamp: Time) -> HsmmModel {
         duration_counts: model.duration_counts.clone(),
         duration_means: model.duration_means.clone(),
         duration_variances: model.duration_variances.clone(),
+        goal_names: model.goal_names.clone(),
     }
 }
 
@@ -170,6 +171,9 @@ impl TryFrom<&HsmmModel> for Model {
         check("duration_counts", msg.duration_counts.len(), k, "K")?;
         check("duration_means", msg.duration_means.len(), k, "K")?;
         check("duration_variances", msg.duration_variances.len(), k, "K")?;
+        if !msg.goal_names.is_empty() {
+            check("goal_names", msg.goal_names.len(), k, "0 or K")?;
+        }
 
         let model = Model {
             model_id: msg.model_id.clone(),
@@ -201,6 +205,7 @@ impl TryFrom<&HsmmModel> for Model {
             duration_counts: msg.duration_counts.clone(),
             duration_means: msg.duration_means.clone(),
             duration_variances: msg.duration_variances.clone(),
+            goal_names: msg.goal_names.clone(),
             statistics: None,
         };
         model.validate()?;

@@ -61,6 +61,8 @@ pub struct HsmmModel {
     pub duration_means: Vec<f64>,
     /// Variance of the duration of each state, steps², length `K`.
     pub duration_variances: Vec<f64>,
+    /// Names of the goals: empty, or length `K` (`""` for an unnamed state).
+    pub goal_names: Vec<String>,
 }
 ros_message!(HsmmModel, "hsmm_msgs", "HsmmModel");
 

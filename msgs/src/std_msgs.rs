@@ -1,4 +1,4 @@
-//! `std_msgs`: `Header`, `Bool`, `Int32` (ROS 2 definitions, `std_msgs/msg/*.msg`).
+//! `std_msgs`: `Header`, `Bool`, `Int32`, `String` (ROS 2 definitions, `std_msgs/msg/*.msg`).
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +27,14 @@ pub struct Bool {
     pub data: bool,
 }
 ros_message!(Bool, "std_msgs", "Bool");
+
+/// `std_msgs/String`: `string data` (named so to keep `String` for Rust's own).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StdString {
+    /// The text.
+    pub data: String,
+}
+ros_message!(StdString, "std_msgs", "String");
 
 /// `std_msgs/Int32`: `int32 data`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -29,5 +29,12 @@ pub const GOAL: &str = "/remote/goal";
 /// −1 = none; sent to the remote as the intent in every heartbeat
 /// ([`crate::qos::ros_default`]).
 pub const OPERATOR_GOAL: &str = "/operator/goal";
+/// `std_msgs/String`, user → operator: the name of the goal the operator heads for
+/// (a known name declares it, like [`OPERATOR_GOAL`]; a new one names the end
+/// state of the next demonstration) ([`crate::qos::ros_default`]).
+pub const OPERATOR_GOAL_NAME: &str = "/operator/goal_name";
+/// `std_msgs/String`, user → remote: the goal to reach by name, `""` = infer
+/// ([`crate::qos::ros_default`]).
+pub const GOAL_NAME: &str = "/remote/goal_name";
 /// `hsmm_msgs/RemoteStatus`, remote → anyone ([`crate::qos::ros_default`]).
 pub const REMOTE_STATUS: &str = "/remote/status";

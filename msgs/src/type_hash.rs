@@ -54,6 +54,7 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ),
     ("std_msgs/msg/Bool", "bool data"),
     ("std_msgs/msg/Int32", "int32 data"),
+    ("std_msgs/msg/String", "string data"),
     (
         "sensor_msgs/msg/JointState",
         "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n\
@@ -579,6 +580,7 @@ mod tests {
             Header::ros_name(),
             Bool::ros_name(),
             Int32::ros_name(),
+            StdString::ros_name(),
             JointState::ros_name(),
             JointTrajectory::ros_name(),
             JointTrajectoryPoint::ros_name(),
@@ -588,7 +590,7 @@ mod tests {
         ] {
             assert!(type_hash(&name).is_ok(), "{name}");
         }
-        assert!(type_hash("std_msgs/msg/String").is_err());
+        assert!(type_hash("std_msgs/msg/Float32").is_err());
     }
 
     #[test]

@@ -289,3 +289,21 @@ proptest! {
         prop_assert_eq!(Model::try_from(&back), Ok(model));
     }
 }
+
+#[test]
+fn goal_names_travel_and_their_length_is_checked() {
+    let mut model = chain_model(3, &["x", "y"]);
+    let ends = model.end_states();
+    model.goal_names = vec![String::new(); model.state_count()];
+    model.goal_names[ends[0]] = "A".into();
+    let msg = HsmmModel::from(&model);
+    assert_eq!(msg.goal_names, model.goal_names);
+    assert_eq!(convert(&msg).unwrap().goal_names, model.goal_names);
+    let mut short = msg.clone();
+    short.goal_names.pop();
+    let e = convert(&short).unwrap_err().to_string();
+    assert!(e.contains("goal_names"), "{e}");
+    let mut none = msg;
+    none.goal_names.clear();
+    assert!(convert(&none).unwrap().goal_names.is_empty());
+}

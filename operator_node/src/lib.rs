@@ -35,7 +35,8 @@ pub mod warn;
 
 pub use select::DropReason;
 pub use session::{
-    Demonstration, OperatorSession, Output, Source, Start, Stats, TeleopCommand, TrajectoryOutcome,
+    Demonstration, GoalNamed, OperatorSession, Output, Source, Start, Stats, TeleopCommand,
+    TrajectoryOutcome,
 };
 pub use settings::{Config, Settings, SettingsError};
 pub use trajectory::TrajectoryError;

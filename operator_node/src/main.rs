@@ -26,9 +26,9 @@ use clap::Parser;
 use futures::StreamExt;
 use hsmm::Model;
 use msgs::qos;
-use msgs::{Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, Time};
+use msgs::{Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, StdString, Time};
 use operator_node::persist::{self, Decision, PublishGate, SaveDone, Saver};
-use operator_node::{trajectory, Config, OperatorSession, Output, Settings, Start};
+use operator_node::{trajectory, Config, GoalNamed, OperatorSession, Output, Settings, Start};
 use rand::SeedableRng;
 use ros2_client::{Node, NodeName, NodeOptions, Publisher, WriteError};
 use rosnode::{ParamSource, Parameters, RosArgs};
@@ -284,6 +284,7 @@ async fn serve(
     // (volatile) `ros2 topic pub`.
     let demos = subscription::<JointTrajectory>(node, &topics.demonstration, qos::ros_default())?;
     let goals = subscription::<Int32>(node, &topics.goal, qos::ros_default())?;
+    let goal_names = subscription::<StdString>(node, &topics.goal_name, qos::ros_default())?;
 
     let origin = Instant::now();
     let started_wall = Time::now().to_nanos();
@@ -308,6 +309,7 @@ async fn serve(
     let mut recording = pin!(recording.async_stream());
     let mut demos = pin!(demos.async_stream());
     let mut goals = pin!(goals.async_stream());
+    let mut goal_names = pin!(goal_names.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
     let (saved_tx, mut saved) = tokio::sync::mpsc::unbounded_channel::<SaveDone>();
     let saver = Saver::spawn(path.to_path_buf(), move |done| {
@@ -385,6 +387,15 @@ async fn serve(
                     Err(e) => warn!("/operator/goal refused: {e}"),
                 },
                 Err(e) => warn!("goal message not decoded: {e}"),
+            },
+            Some(r) = goal_names.next() => match r {
+                Ok((msg, _)) => match session.handle_goal_name(&msg.data) {
+                    Ok(GoalNamed::Declared(g)) => info!(goal = g, name = %msg.data, "operator goal declared: sent as the intent with every heartbeat"),
+                    Ok(GoalNamed::Pending) => info!(name = %msg.data, "new goal name: it names the end state of the next demonstration"),
+                    Ok(GoalNamed::Cleared) => info!("operator goal cleared"),
+                    Err(e) => warn!("/operator/goal_name refused: {e}"),
+                },
+                Err(e) => warn!("goal name message not decoded: {e}"),
             },
             Some(done) = saved.recv() => link.saved(&mut session, done),
             Some(call) = calls.next() => {

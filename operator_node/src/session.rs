@@ -43,6 +43,17 @@ pub enum Start {
     Resume(Box<Model>),
 }
 
+/// What a goal name did ([`OperatorSession::handle_goal_name`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum GoalNamed {
+    /// A known name: its end state is the declared goal.
+    Declared(usize),
+    /// A new name: it will name the end state of the next demonstration.
+    Pending,
+    /// The goal and any pending name were cleared.
+    Cleared,
+}
+
 /// What the session asks the binary to do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
@@ -289,6 +300,11 @@ pub struct OperatorSession {
     last_input: Option<u64>,
     /// The end state the operator's console declared (`/operator/goal`).
     goal: Option<usize>,
+    /// The names of the goals, per state (`""`: unnamed); kept in the model file.
+    goal_names: Vec<String>,
+    /// A name declared before its goal exists: it names the end state of the next
+    /// demonstration.
+    pending_name: Option<String>,
     // Scratch for picking.
     positions: Vec<f64>,
     velocities: Vec<f64>,
@@ -299,6 +315,10 @@ impl OperatorSession {
     /// once at the first [`poll_output`](Self::poll_output) (the remote may have
     /// missed it); it is already saved.
     pub fn new(settings: Settings, start: Start, now: u64) -> Result<Self, hsmm::LearnError> {
+        let start_names = match &start {
+            Start::Resume(model) => Some(model.goal_names.clone()),
+            Start::Fresh { .. } => None,
+        };
         let (learner, resumed) = match start {
             Start::Fresh { model_id } => {
                 let mut l =
@@ -310,6 +330,10 @@ impl OperatorSession {
                 OnlineLearner::from_model_capped(&model, settings.learner.max_states())?,
                 Some(model.revision),
             ),
+        };
+        let goal_names = match &start_names {
+            Some(names) => names.clone(),
+            None => Vec::new(),
         };
         let d = settings.joints.len();
         let segmenter = settings
@@ -347,6 +371,8 @@ impl OperatorSession {
             warnings: Default::default(),
             last_input: None,
             goal: None,
+            goal_names,
+            pending_name: None,
             positions: Vec::with_capacity(d),
             velocities: Vec::with_capacity(d),
             settings,
@@ -416,7 +442,65 @@ impl OperatorSession {
 
     /// The model now (`None` before the first sample).
     pub fn model(&self) -> Option<Model> {
-        self.learning.learner.model()
+        let mut model = self.learning.learner.model()?;
+        if self.goal_names.iter().any(|n| !n.is_empty()) {
+            let mut names = self.goal_names.clone();
+            names.resize(model.state_count(), String::new());
+            model.goal_names = names;
+        }
+        Some(model)
+    }
+
+    /// `/operator/goal_name`: the goal by the name the operator gave it. A known
+    /// name declares its end state (as [`handle_goal`](Self::handle_goal)); a new
+    /// one names the end state of the next demonstration (and declares it once
+    /// that has ended); `""` clears the goal and a pending name.
+    pub fn handle_goal_name(&mut self, name: &str) -> Result<GoalNamed, String> {
+        if name.is_empty() {
+            self.goal = None;
+            self.pending_name = None;
+            return Ok(GoalNamed::Cleared);
+        }
+        if !hsmm::model::valid_goal_name(name) {
+            return Err(format!(
+                "goal name {:?}: use 1-32 characters of A-Z a-z 0-9 _ . -",
+                name.chars().take(40).collect::<String>()
+            ));
+        }
+        match self.goal_names.iter().position(|n| n == name) {
+            Some(state) => {
+                self.goal = Some(state);
+                self.pending_name = None;
+                Ok(GoalNamed::Declared(state))
+            }
+            None => {
+                self.pending_name = Some(name.to_string());
+                Ok(GoalNamed::Pending)
+            }
+        }
+    }
+
+    /// The name of the end state of the demonstration that just ended, if one
+    /// was pending; the goal becomes that state.
+    fn name_ended_demonstration(&mut self) {
+        let (Some(name), Some(state)) = (
+            self.pending_name.clone(),
+            self.learning.learner.last_end_state(),
+        ) else {
+            return;
+        };
+        self.pending_name = None;
+        if self.goal_names.len() <= state {
+            self.goal_names.resize(state + 1, String::new());
+        }
+        let old = &self.goal_names[state];
+        if !old.is_empty() && old != &name {
+            warn!(state, name = %name, already = %old, "end state already named: keeping its name");
+        } else {
+            info!(state, name = %name, "goal named");
+            self.goal_names[state] = name;
+        }
+        self.goal = Some(state);
     }
 
     /// Whether a demonstration is being learned right now.
@@ -728,6 +812,9 @@ impl OperatorSession {
 
     /// Logs the demonstrations that ended and schedules saving and publishing.
     fn after_learning(&mut self) {
+        if !self.learning.ended.is_empty() {
+            self.name_ended_demonstration();
+        }
         for demo in std::mem::take(&mut self.learning.ended) {
             self.stats.demonstrations += 1;
             self.stats.last_demonstration = Some(demo);

@@ -60,6 +60,8 @@ pub struct Config {
     pub demonstration_topic: String,
     #[serde(rename = "topics.goal")]
     pub goal_topic: String,
+    #[serde(rename = "topics.goal_name")]
+    pub goal_name_topic: String,
     #[serde(rename = "topics.model")]
     pub model_topic: String,
     #[serde(rename = "topics.heartbeat")]
@@ -131,6 +133,7 @@ impl Default for Config {
             joint_states_topic: msgs::topics::JOINT_STATES.into(),
             recording_topic: msgs::topics::RECORDING.into(),
             goal_topic: msgs::topics::OPERATOR_GOAL.into(),
+            goal_name_topic: msgs::topics::OPERATOR_GOAL_NAME.into(),
             demonstration_topic: msgs::topics::DEMONSTRATION.into(),
             model_topic: msgs::topics::MODEL.into(),
             heartbeat_topic: msgs::topics::HEARTBEAT.into(),
@@ -178,6 +181,7 @@ pub struct Topics {
     pub recording: String,
     pub demonstration: String,
     pub goal: String,
+    pub goal_name: String,
     pub model: String,
     pub heartbeat: String,
     pub teleop_command: String,
@@ -355,6 +359,7 @@ impl Config {
             recording: self.recording_topic.clone(),
             demonstration: self.demonstration_topic.clone(),
             goal: self.goal_topic.clone(),
+            goal_name: self.goal_name_topic.clone(),
             model: self.model_topic.clone(),
             heartbeat: self.heartbeat_topic.clone(),
             teleop_command: self.teleop_topic.clone(),
@@ -364,6 +369,7 @@ impl Config {
             ("topics.recording", &topics.recording),
             ("topics.demonstration", &topics.demonstration),
             ("topics.goal", &topics.goal),
+            ("topics.goal_name", &topics.goal_name),
             ("topics.model", &topics.model),
             ("topics.heartbeat", &topics.heartbeat),
             ("topics.teleop_command", &topics.teleop_command),

@@ -545,3 +545,45 @@ fn the_declared_goal_becomes_the_heartbeats_intent() {
     assert_eq!(d.session.handle_goal(-1), Ok(None));
     assert_eq!(d.session.intent(), None);
 }
+
+/// `/operator/goal_name` (issue 12): a new name names the end state of the next
+/// demonstration and declares it; the name is in the published and saved
+/// model, survives a restart, and declares the goal again by name.
+#[test]
+fn a_goal_name_names_the_next_demonstrations_end() {
+    let mut d = Driver::new(settings(|c| c.segmentation_enabled = false));
+    assert_eq!(
+        d.session.handle_goal_name("A"),
+        Ok(operator_node::GoalNamed::Pending)
+    );
+    assert!(d.session.handle_goal_name("no;way").is_err());
+    record(&mut d, &stamps(MOTION_SECONDS, 0.01, 0.0, 0), 10 * SEC);
+    d.advance_to(d.now + 2 * SEC);
+    let published = d.publications().last().unwrap().1.clone();
+    let saved = d.saves().last().unwrap().clone();
+    let end = published.goal_states_named("A");
+    assert_eq!(end.len(), 1, "{:?}", published.goal_names);
+    assert!(published.end_states().contains(&end[0]));
+    assert_eq!(saved.goal_names, published.goal_names);
+    assert_eq!(d.session.intent().map(|i| i.state as usize), Some(end[0]));
+    // After a restart from the file the name is known: it declares the goal.
+    let mut again = Driver::start(
+        settings(|c| c.segmentation_enabled = false),
+        Start::Resume(Box::new(saved)),
+    );
+    assert_eq!(again.session.intent(), None);
+    assert_eq!(
+        again.session.handle_goal_name("A"),
+        Ok(operator_node::GoalNamed::Declared(end[0]))
+    );
+    again.advance_to(again.now + SEC);
+    assert_eq!(
+        again.session.intent().map(|i| i.state as usize),
+        Some(end[0])
+    );
+    assert_eq!(
+        again.session.handle_goal_name(""),
+        Ok(operator_node::GoalNamed::Cleared)
+    );
+    assert_eq!(again.session.intent(), None);
+}

@@ -185,6 +185,8 @@ pub struct RemoteParams {
     pub teleop_command_topic: String,
     #[serde(rename = "topics.goal")]
     pub goal_topic: String,
+    #[serde(rename = "topics.goal_name")]
+    pub goal_name_topic: String,
     #[serde(rename = "topics.status")]
     pub status_topic: String,
 }
@@ -243,6 +245,7 @@ impl Default for RemoteParams {
             heartbeat_topic: msgs::topics::HEARTBEAT.into(),
             teleop_command_topic: msgs::topics::TELEOP_COMMAND.into(),
             goal_topic: msgs::topics::GOAL.into(),
+            goal_name_topic: msgs::topics::GOAL_NAME.into(),
             status_topic: msgs::topics::REMOTE_STATUS.into(),
         }
     }
@@ -505,6 +508,7 @@ impl RemoteParams {
             ("topics.heartbeat", &self.heartbeat_topic),
             ("topics.teleop_command", &self.teleop_command_topic),
             ("topics.goal", &self.goal_topic),
+            ("topics.goal_name", &self.goal_name_topic),
             ("topics.status", &self.status_topic),
         ] {
             if topic.trim().is_empty() {

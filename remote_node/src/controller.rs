@@ -83,6 +83,9 @@ pub enum GoalError {
     /// Below −1.
     #[error("goal {0}: use an end state (>= 0), or -1 to infer the goal")]
     Negative(i32),
+    /// No end state of the model in use has this name.
+    #[error("no end state of the model in use is named {name:?} (names: {known:?})")]
+    UnknownName { name: String, known: Vec<String> },
     /// Not an end state of the model in use.
     #[error("goal {goal} is not an end state of the model in use (end states: {end_states:?})")]
     NotEndState { goal: usize, end_states: Vec<usize> },
@@ -440,6 +443,32 @@ impl RemoteController {
             }
         }
         Ok(())
+    }
+
+    /// `/remote/goal_name`: the goal by the name the operator gave it (the end
+    /// states named so in the model in use; the lowest, if several), or `""` to
+    /// infer it.
+    pub fn handle_goal_name(&mut self, now: Nanos, name: &str) -> Result<(), GoalError> {
+        if name.is_empty() {
+            return self.handle_goal(now, -1);
+        }
+        let model = self.models.current().map(|m| &m.model);
+        match model.and_then(|m| m.goal_states_named(name).first().copied()) {
+            Some(g) => self.handle_goal(now, g as i32),
+            None => Err(GoalError::UnknownName {
+                name: name.chars().take(40).collect(),
+                known: model.map_or(Vec::new(), |m| {
+                    let mut names: Vec<String> = m
+                        .goal_names
+                        .iter()
+                        .filter(|n| !n.is_empty())
+                        .cloned()
+                        .collect();
+                    names.dedup();
+                    names
+                }),
+            }),
+        }
     }
 
     // ----------------------------------------------------------------- outputs
@@ -826,18 +855,21 @@ impl RemoteController {
                     first_state: plan.current_state(),
                     steps: plan.states().len(),
                 });
+                let named = |g: usize| match plan.model().model.goal_name(g) {
+                    Some(name) => format!("{g} ({name})"),
+                    None => g.to_string(),
+                };
                 let reason = match (plan.goal(), plan.wait()) {
                     (_, Some(wait)) => wait.reason(false),
                     (Some(g), None) => match g.source {
-                        GoalSource::Request => {
-                            format!("goal {} requested on /remote/goal", g.state)
-                        }
+                        GoalSource::Request => format!("goal {} requested", named(g.state)),
                         GoalSource::Intent { revision } => format!(
                             "goal {} from the operator's intent (revision {revision}, p {:.2})",
-                            g.state, g.probability
+                            named(g.state),
+                            g.probability
                         ),
                         GoalSource::Inferred => {
-                            format!("goal {} inferred (p {:.3})", g.state, g.probability)
+                            format!("goal {} inferred (p {:.3})", named(g.state), g.probability)
                         }
                     },
                     (None, None) => String::new(),

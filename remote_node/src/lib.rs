@@ -11,7 +11,8 @@
 //! # Layout
 //! - [`controller`]: [`RemoteController`], the mode machine (waiting, teleop,
 //!   autonomous, hold), the heartbeat watchdog and the control tick.
-//! - [`autonomy`]: the situation estimate, goal inference and generated motion
+//! - [`autonomy`]: the situation estimate, goal inference with its confidence
+//!   gate (commit, or wait at the branch point), and generated motion
 //!   of an autonomous phase ([`Plan`]).
 //! - [`model_cache`]: validation, revision order, mapping onto the remote arm,
 //!   generator and gains, once per model revision.

@@ -7,7 +7,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use futures::StreamExt;
-use msgs::{qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, Time};
+use msgs::{
+    qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, StdString, Time,
+};
 use remote_node::model_cache::{convert_and_prepare, Cancel};
 use remote_node::{
     Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
@@ -61,6 +63,7 @@ pub async fn serve(
     let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::ros_default())?;
     let models = subscription::<HsmmModel>(model_node, &params.model_topic, qos::latched())?;
     let goals = subscription::<Int32>(node, &params.goal_topic, qos::ros_default())?;
+    let goal_names = subscription::<StdString>(node, &params.goal_name_topic, qos::ros_default())?;
 
     let origin = Instant::now();
     let now = || origin.elapsed().as_nanos() as Nanos;
@@ -90,6 +93,7 @@ pub async fn serve(
     // control tick.
     let mut model_batches = decode_models_off_the_loop(models)?;
     let mut goal_stream = pin!(goals.async_stream());
+    let mut goal_name_stream = pin!(goal_names.async_stream());
     let mut shutdown = pin!(rosnode::shutdown_signal());
     let mut calls = pin!(triggers.calls());
     // A model being prepared off the loop (a newer one supersedes it).
@@ -273,6 +277,22 @@ pub async fn serve(
                     stats.undecodable += 1;
                     if let Some(n) = warnings.allow("goal_decode", now()) {
                         warn!(held_back = n, topic = %params.goal_topic, "goal not decoded, refused: {e}");
+                    }
+                }
+            },
+            Some(r) = goal_name_stream.next() => match r {
+                Ok((msg, _)) => match controller.handle_goal_name(now(), &msg.data) {
+                    Ok(()) => info!(name = %escape(&msg.data), "goal set by name (empty: infer)"),
+                    Err(e) => {
+                        if let Some(n) = warnings.allow("goal", now()) {
+                            warn!(held_back = n, "ignored goal name {}: {e}", escape(&msg.data));
+                        }
+                    }
+                },
+                Err(e) => {
+                    stats.undecodable += 1;
+                    if let Some(n) = warnings.allow("goal_decode", now()) {
+                        warn!(held_back = n, topic = %params.goal_name_topic, "goal name not decoded, refused: {e}");
                     }
                 }
             },

@@ -184,6 +184,7 @@ fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(RemoteParams
         &mut params.heartbeat_topic,
         &mut params.teleop_command_topic,
         &mut params.goal_topic,
+        &mut params.goal_name_topic,
         &mut params.status_topic,
     ] {
         *topic = ros.remap(topic);

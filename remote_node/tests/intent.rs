@@ -309,3 +309,71 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn goals_by_name() {
+    let mut model = small_model(1);
+    model.goal_names = vec!["".into(), "".into(), "A".into(), "B".into()];
+    let params = RemoteParams::default();
+    let t0: Nanos = 1_000 * MS;
+    let mut c = controller(&params, t0);
+    c.handle_model(t0, &HsmmModel::from(&model)).unwrap();
+    c.handle_goal_name(t0, "B").unwrap();
+    let e = c.handle_goal_name(t0, "C").unwrap_err().to_string();
+    assert!(
+        e.contains("\"C\"") && e.contains("\"A\"") && e.contains("\"B\""),
+        "{e}"
+    );
+    // Driven to the branch point and cut: finishes at B (state 3), says so.
+    let o = run_named(&model, "B");
+    assert!(o.reason.contains("3 (B)"), "{}", o.reason);
+    let end = baxter::mirror_joints(&mean(&model, 3));
+    assert!(dist(&o.arm, &end) < 0.01);
+}
+
+fn run_named(model: &hsmm::Model, name: &str) -> Outcome {
+    let params = RemoteParams::default();
+    let t0: Nanos = 1_000 * MS;
+    let mut c = controller(&params, t0);
+    c.handle_model(t0, &HsmmModel::from(model)).unwrap();
+    c.handle_goal_name(t0, name).unwrap();
+    let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
+    let stop = mean(model, 1);
+    let mut statuses = Vec::new();
+    let mut t = t0;
+    while t < t0 + 8_000 * MS {
+        let rel = (t - t0) / MS;
+        if rel < 2_000 {
+            if rel.is_multiple_of(50) {
+                c.handle_heartbeat(t);
+            }
+            let s = (rel as f64 / 1000.0).min(1.0);
+            let q: Vec<f64> = (0..7)
+                .map(|i| NEUTRAL[i] + s * (stop[i] - NEUTRAL[i]))
+                .collect();
+            c.handle_teleop_command(t, &joint_state(&left_names(), &q, &[]))
+                .unwrap();
+        }
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        if let Some(cmd) = c.poll_command(t) {
+            arm.held = Some(cmd);
+        }
+        while let Some(s) = c.poll_status(t) {
+            statuses.push(s);
+        }
+        while c.poll_event().is_some() {}
+        t += 10 * MS;
+    }
+    let reason = statuses
+        .iter()
+        .find(|s| s.mode == Mode::Autonomous)
+        .map_or(String::new(), |s| s.reason.clone());
+    Outcome {
+        reason,
+        arm: arm.q,
+        c,
+        events: vec![],
+        commands: vec![],
+    }
+}

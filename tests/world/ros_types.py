@@ -74,6 +74,13 @@ class Int32(IdlStruct, typename="std_msgs::msg::dds_::Int32_"):
     data: t.int32 = 0
 
 
+@dataclass
+class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+    """std_msgs/String."""
+
+    data: str = ""
+
+
 # --------------------------------------------------------------------- sensor_msgs
 
 
@@ -153,6 +160,7 @@ class HsmmModel(IdlStruct, typename="hsmm_msgs::msg::dds_::HsmmModel_"):
     duration_counts: t.sequence[t.uint64] = field(default_factory=list)
     duration_means: t.sequence[t.float64] = field(default_factory=list)
     duration_variances: t.sequence[t.float64] = field(default_factory=list)
+    goal_names: t.sequence[str] = field(default_factory=list)
 
 
 @dataclass

@@ -69,6 +69,7 @@ pub fn chain_model(k: usize, branch: bool) -> Model {
         duration_counts: vec![5; total],
         duration_means: (0..total).map(|i| 6.0 + 2.0 * i as f64).collect(),
         duration_variances: vec![2.0; total],
+        goal_names: Vec::new(),
         statistics: None,
     }
 }
@@ -126,6 +127,7 @@ pub fn random_model<R: Rng>(rng: &mut R, k: usize, d: usize) -> Model {
         duration_counts: vec![3; k],
         duration_means: (0..k).map(|_| 1.0 + rng.random::<f64>() * 8.0).collect(),
         duration_variances: (0..k).map(|_| rng.random::<f64>() * 4.0).collect(),
+        goal_names: Vec::new(),
         statistics: None,
     }
 }

@@ -41,3 +41,8 @@ float64[] end_probabilities
 uint64[] duration_counts
 float64[] duration_means
 float64[] duration_variances
+
+# Names the operator gave its goals (receptacle "A", "B", ...): empty, or length K
+# with "" for an unnamed state; only end states are named. /operator/goal_name and
+# /remote/goal_name take them.
+string[] goal_names

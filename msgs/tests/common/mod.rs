@@ -50,6 +50,7 @@ pub fn chain_model(k: usize, names: &[&str]) -> Model {
         duration_counts: (0..k as u64).map(|i| 6 + i).collect(),
         duration_means: (0..k).map(|i| 10.0 + i as f64).collect(),
         duration_variances: (0..k).map(|i| 2.5 + 0.5 * i as f64).collect(),
+        goal_names: Vec::new(),
         statistics: None,
     }
 }

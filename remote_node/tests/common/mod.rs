@@ -151,6 +151,7 @@ pub fn small_model(revision: u64) -> Model {
         duration_counts: vec![2; k],
         duration_means: vec![30.0, 40.0, 100.0, 100.0],
         duration_variances: vec![25.0; k],
+        goal_names: Vec::new(),
         statistics: None,
     }
 }
