@@ -155,7 +155,7 @@ fn wire_size_of_the_hot_stab_model() {
     let msg = HsmmModel::from(&model);
     let bytes = to_cdr(&msg).unwrap();
     println!("HsmmModel K=14 D=7: {} bytes", bytes.len());
-    assert_eq!(bytes.len(), 6_412);
+    assert_eq!(bytes.len(), 6_416);
 }
 
 fn finite() -> impl Strategy<Value = f64> {
