@@ -253,7 +253,10 @@ def test_a_foreign_heartbeat_keeps_nothing_alive(domain_id, model):
         time.sleep(1.0)
         p.beat.pause()
         last = p.beat.switches[-1]["last_sent_mono_ns"]
-        t_auto, s_auto = world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_AUTONOMOUS, 10)
+        # The link is lost: autonomous, or hold at once when the goal is uncertain
+        # (the goal gate; no intent here).
+        t_auto, s_auto = world.wait_status(
+            lambda s: s.mode in (rt.RemoteStatus.MODE_AUTONOMOUS, rt.RemoteStatus.MODE_HOLD), 10)
         ignored = [line for line in world.node.lines if "ignored: paired with session" in line]
     finally:
         intruder.stop()
