@@ -64,6 +64,13 @@ class Control:
     def series(self, since=0):
         return self.request("series", since=since)
 
+    def watch(self, name, pattern, direction="up"):
+        """Count deliveries in `direction` of frames containing `pattern` (bytes)."""
+        return self.request("watch", name=name, dir=direction, hex=bytes(pattern).hex())
+
+    def watched(self):
+        return self.request("watched")["watches"]
+
     def profile(self, name_or_dict):
         from .profiles import PROFILES
         prof = PROFILES[name_or_dict] if isinstance(name_or_dict, str) else name_or_dict

@@ -21,11 +21,17 @@ Control socket (Unix stream socket, one JSON object per line, one answer per lin
     {"cmd": "cut", "dir": "both"}  /  {"cmd": "restore", "dir": "both"}
             -> {"ok": true, "mono_ns": <when it took effect>}
     {"cmd": "get"}    -> {"ok": true, "config": {"up": {...}, "down": {...}}}
-    {"cmd": "stats"}  -> {"ok": true, "mono_ns", "up": {counters}, "down": {...}}
+    {"cmd": "stats"}  -> {"ok": true, "mono_ns", "up": {counters}, "down": {...},
+                          "by_port": {"up": {key: [frames, bytes]}, "down": ...}}
+                          (offered traffic by `classify` key: UDP port, ARP, ...)
     {"cmd": "reset"}  -> counters (and queue maxima) back to 0
     {"cmd": "series", "since": i} -> per-0.1-s bins from index i: [t_mono_ns,
             up_out_bytes, down_out_bytes, up_queue_max_bytes, down_queue_max_bytes,
             up_drops, down_drops]
+    {"cmd": "watch", "name": N, "dir": "up", "hex": PATTERN}
+            -> from now on, count the frames delivered in `dir` that contain the
+               bytes PATTERN, and keep the time of the last one
+    {"cmd": "watched"} -> {"watches": {N: {"dir", "count", "last_ns"}}}
     {"cmd": "quit"}
 Errors: {"ok": false, "error": "..."}. Times are CLOCK_MONOTONIC (ns), the clock
 of the scenario's records.
@@ -110,6 +116,28 @@ class Series:
         return i, [list(b) for b in list(self.bins)[i - self.first:]]
 
 
+def classify(frame):
+    """A short key for accounting: "u<port>" / "m<port>" (UDP to a unicast /
+    multicast address, by destination port), "ipfrag", "arp", "ip<proto>", "other"."""
+    if len(frame) < 34:
+        return "other"
+    etype = frame[12:14]
+    if etype == b"\x08\x06":
+        return "arp"
+    if etype != b"\x08\x00":
+        return "other"
+    ihl = (frame[14] & 0x0F) * 4
+    if int.from_bytes(frame[20:22], "big") & 0x1FFF:
+        return "ipfrag"
+    if frame[23] != 17:
+        return f"ip{frame[23]}"
+    off = 14 + ihl
+    if len(frame) < off + 4:
+        return "other"
+    port = int.from_bytes(frame[off + 2:off + 4], "big")
+    return f"{'m' if frame[30] >= 224 else 'u'}{port}"
+
+
 def _drops(d):
     return d.c["drop_cut_frames"] + d.c["drop_loss_frames"] + d.c["drop_queue_frames"]
 
@@ -123,6 +151,8 @@ class Relay:
         self.route = {fd_a: ("up", fd_b), fd_b: ("down", fd_a)}
         self.out_fd = {"up": fd_b, "down": fd_a}
         self.write_errors = 0
+        self.by_port = {"up": {}, "down": {}}  # key -> [frames, bytes] offered
+        self.watches = {}  # name -> {"dir", "pattern", "count", "last_ns"}
         self.series = Series()
         self.ctl = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         if os.path.exists(control_path):
@@ -156,14 +186,26 @@ class Relay:
             return {"config": {n: d.cfg for n, d in self.dirs.items()}}
         if cmd == "stats":
             return {"mono_ns": time.monotonic_ns(), "write_errors": self.write_errors,
-                    **{n: d.stats() for n, d in self.dirs.items()}}
+                    "by_port": self.by_port, **{n: d.stats() for n, d in self.dirs.items()}}
         if cmd == "reset":
             for d in self.dirs.values():
                 d.reset_counters()
+            self.by_port = {"up": {}, "down": {}}
             return {}
         if cmd == "series":
             first, bins = self.series.since(req.get("since", 0))
             return {"first": first, "bins": bins, "bin_s": BIN_S}
+        if cmd == "watch":
+            name = req.get("name", "w")
+            pattern = bytes.fromhex(req["hex"])
+            if not pattern:
+                raise ValueError("watch: empty pattern")
+            self._dirs(which)
+            self.watches[name] = {"dir": which, "pattern": pattern, "count": 0, "last_ns": None}
+            return {}
+        if cmd == "watched":
+            return {"watches": {n: {k: v for k, v in w.items() if k != "pattern"}
+                                for n, w in self.watches.items()}}
         if cmd == "quit":
             self.running = False
             return {}
@@ -224,7 +266,11 @@ class Relay:
                             frame = os.read(fd, 65536)
                         except BlockingIOError:
                             break
-                        d.push(frame, time.monotonic())
+                        key = classify(frame)
+                        c = self.by_port[name].setdefault(key, [0, 0])
+                        c[0] += 1
+                        c[1] += len(frame)
+                        d.push(frame, time.monotonic(), key)
                 elif fd == self.ctl.fileno():
                     try:
                         sock, _ = self.ctl.accept()
@@ -238,6 +284,10 @@ class Relay:
             now = time.monotonic()
             for name, d in self.dirs.items():
                 for frame in d.due(now):
+                    for w in self.watches.values():
+                        if w["dir"] in (name, "both") and w["pattern"] in frame:
+                            w["count"] += 1
+                            w["last_ns"] = time.monotonic_ns()
                     try:
                         os.write(self.out_fd[name], frame)
                     except OSError as e:

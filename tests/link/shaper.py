@@ -2,6 +2,9 @@
 
 A frame that enters a `Direction` at time `now` goes through, in this order:
 
+0. **multicast filter** — with `mcast_ports` a list, a UDP datagram to a multicast
+   address passes only if its destination port is in it (e.g. only DDS discovery,
+   SPDP on 7400 + 250·domain); everything else is forwarded.
 1. **up/down** — while the direction is down (cut) every frame is dropped at once;
    cutting also drops every frame queued or in flight at that moment.
 2. **token bucket** (`rate` bit/s, `bucket` bytes) with a bounded FIFO queue in front
@@ -44,11 +47,13 @@ DEFAULTS = {
     "bucket": 3028,  # bytes (two full frames)
     "queue_bytes": 65536,  # bytes waiting for tokens at most
     "queue_frames": 1000,  # frames waiting for tokens at most
+    "mcast_ports": None,  # None: every multicast frame passes; [ports]: only UDP to these
 }
 MIN_BUCKET = 1600  # a bucket must hold a full frame (MTU 1500 + header)
 EPS = 1e-3  # bytes: rounding of the token count must not stall the queue
 
-COUNTERS = ("in_frames", "in_bytes", "out_frames", "out_bytes", "drop_cut_frames",
+COUNTERS = ("in_frames", "in_bytes", "out_frames", "out_bytes", "drop_filter_frames",
+            "drop_filter_bytes", "drop_cut_frames",
             "drop_cut_bytes", "drop_loss_frames", "drop_loss_bytes", "drop_queue_frames",
             "drop_queue_bytes")
 
@@ -67,6 +72,9 @@ def validate(cfg):
     for key in ("bucket", "queue_bytes", "queue_frames"):
         if key in cfg and not (isinstance(cfg[key], int) and cfg[key] >= 1):
             raise ValueError(f"{key} must be an integer >= 1")
+    mp = cfg.get("mcast_ports")
+    if mp is not None and not (isinstance(mp, list) and all(isinstance(x, int) for x in mp)):
+        raise ValueError("mcast_ports must be null or a list of UDP ports")
     if "jitter_dist" in cfg and cfg["jitter_dist"] not in ("uniform", "normal"):
         raise ValueError("jitter_dist must be uniform or normal")
     if cfg.get("ge") is not None:
@@ -142,9 +150,15 @@ class Direction:
                 "in_flight": len(self.line), "ge_bad": self.ge_bad, "last_out": self.last_out}
 
     # ------------------------------------------------------------ pipeline
-    def push(self, frame, now):
-        """A frame entered this direction at `now`."""
+    def push(self, frame, now, key=None):
+        """A frame entered this direction at `now` (`key`: `relay.classify(frame)`,
+        for the multicast filter)."""
         self._count("in", len(frame))
+        mp = self.cfg["mcast_ports"]
+        if mp is not None and key is not None and key.startswith("m") and \
+                int(key[1:]) not in mp:
+            self._count("drop_filter", len(frame))
+            return
         if not self.cfg["up"]:
             self._count("drop_cut", len(frame))
             return
