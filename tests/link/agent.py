@@ -87,6 +87,11 @@ class OpAgent:
         with self._models._lock:
             return self._models.samples[-1][1] if self._models.samples else None
 
+    def model_bytes(self):
+        """Size of the newest model message, CDR with its encapsulation header."""
+        m = self.latest_model()
+        return None if m is None else len(m.serialize(use_version_2=False))
+
     def end_state_for(self, point, q_from=None, radius=0.02):
         import numpy as np
         from scenario.session import Session

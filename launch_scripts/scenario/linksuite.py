@@ -1,0 +1,247 @@
+"""The two-site suite over the emulated DexROV link (tests/link/): plain DDS.
+
+    PYTHONPATH=tests:launch_scripts tests/isolated.sh .venv/bin/python -m scenario.linksuite \
+        [--demos 6] [--alive-minutes 2] [--cuts 20] [--seed 1] [--out out/link]
+
+1. six demonstrations (`--demos`) taught at the operator site: revisions published
+   vs. held by the remote, time from a demonstration's end to the remote holding
+   its revision, bytes on the link per revision against the budget;
+2. the link alive and lossy for `--alive-minutes` with the remote's default
+   heartbeat_timeout (0.5 s) and again with `--timeout` (1.5 s): switches to
+   autonomy or hold while the link is up (false switches);
+3. `--cuts` cuts in both directions at random phases of a teleoperated reach:
+   switch latency from the last heartbeat delivered into the remote site, end
+   error, time to teleop after the restore.
+Writes report.md, report.json and fig_link.svg (link throughput) to `--out`.
+"""
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from world import hotstab
+from world import kinematics as kin
+
+from link import Link, PROFILES
+from link.netns import only_loopback
+from link.twosite import AUTONOMOUS, HOLD, TELEOP, TwoSites
+
+from . import svg
+
+
+def pct(v, q):
+    return None if not v else float(np.percentile(v, q))
+
+
+def false_switches(s, seconds, say):
+    """Hold the operator's arm still with the link alive; count the remote's mode
+    changes from teleop to autonomous/hold (status log, remote site)."""
+    s.wait_status(lambda x: x[1] == TELEOP, 30)
+    n0 = s.rem.counts()[0]
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        time.sleep(1.0)
+    st = s.rem.statuses(n0)
+    modes = [x[1] for x in st]
+    switches = sum(1 for a, b in zip(modes, modes[1:]) if a == TELEOP and b in (AUTONOMOUS, HOLD))
+    teleop_s = sum((b[0] - a[0]) / 1e9 for a, b in zip(st, st[1:]) if a[1] == TELEOP)
+    say(f"alive {seconds:.0f} s with heartbeat_timeout {s.heartbeat_timeout} s: "
+        f"{switches} false switches, teleop {100 * teleop_s / max(seconds, 1e-9):.0f} % of the time")
+    return {"seconds": seconds, "heartbeat_timeout": s.heartbeat_timeout, "switches": switches,
+            "teleop_fraction": teleop_s / seconds}
+
+
+def restart_remote(s, params):
+    """remote_node again with other parameters (the model comes back latched)."""
+    from scenario import nodes
+    from scenario.procs import Proc
+    s.remote.stop()
+    s.remote_params.update(params)
+    s.heartbeat_timeout = float(s.remote_params.get("heartbeat_timeout", 0.5))
+    s.remote = s.group.add(Proc(
+        "remote_node", s.link.argv("rem", nodes.remote_argv(s.profile, s.remote_params,
+                                                             s.config.get("remote_node"))),
+        s.out / "remote_node.log", env=nodes.node_env(s.domain_id), cwd=nodes.REPO))
+    s.group.procs = [p for p in s.group.procs if p.name != "remote_node" or p is s.remote]
+    t = time.monotonic_ns()
+    s.remote.start()
+    s.wait_status(lambda x: x[1] == TELEOP, 60, since_ns=t)
+
+
+def figure(path, series, cuts, bin_s, rate_up, rate_down):
+    bins = series
+    if not bins:
+        return
+    t0 = bins[0][0]
+    xs = [(b[0] - t0) / 1e9 for b in bins]
+    up = [b[1] * 8 / bin_s / 1000 for b in bins]
+    down = [b[2] * 8 / bin_s / 1000 for b in bins]
+    # 1-s moving average for readability
+    k = max(1, int(round(1.0 / bin_s)))
+
+    def smooth(v):
+        return [statistics.mean(v[max(0, i - k + 1):i + 1]) for i in range(len(v))]
+    c = svg.Canvas(760, 360, "Link throughput, two sites over the DexROV link (1-s mean)")
+    top = max(max(up), max(down), rate_up / 1000) * 1.1
+    ax = svg.Axes(c, (70, 45, 640, 250), (0, xs[-1]), (0, top), "time (s)",
+                  "delivered (kb/s)")
+    ax.line(xs, smooth(up), stroke="#1f77b4")
+    ax.line(xs, smooth(down), stroke="#d62728")
+    for r, colour in ((rate_up, "#1f77b4"), (rate_down, "#d62728")):
+        ax.line([0, xs[-1]], [r / 1000, r / 1000], stroke=colour, width=0.8,
+                stroke_dasharray="4 3")
+    for cut in cuts:
+        x = (cut - t0) / 1e9
+        if 0 <= x <= xs[-1]:
+            ax.line([x, x], [0, top], stroke="#888", width=0.8)
+    c.legend(90, 60, [("operator → remote (up)", "#1f77b4", "line"),
+                      ("remote → operator (down)", "#d62728", "line"),
+                      ("link rate (dashed)", "#555", "dash"), ("cut", "#888", "line")])
+    c.save(path)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m scenario.linksuite", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="out/link")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--domain", type=int, default=47)
+    p.add_argument("--profile", choices=["release", "debug"])
+    p.add_argument("--link", default="dexrov", choices=sorted(PROFILES))
+    p.add_argument("--demos", type=int, default=6)
+    p.add_argument("--alive-minutes", type=float, default=2.0)
+    p.add_argument("--cuts", type=int, default=20)
+    p.add_argument("--timeout", type=float, default=1.5,
+                   help="the remote's heartbeat_timeout for the cuts (and the 2nd alive run)")
+    p.add_argument("--report", metavar="DIR", help="only rebuild the report of a run")
+    args = p.parse_args(argv)
+    if args.report:
+        out = Path(args.report)
+        res = json.loads((out / "report.json").read_text())
+        ser = json.loads((out / "series.json").read_text())
+        figure(out / "fig_link.svg", ser["bins"], [c["cut_ns"] for c in res["cuts"]],
+               ser["bin_s"], res["settings"]["up"].get("rate", 0),
+               res["settings"]["down"].get("rate", 0))
+        write_report(out, res)
+        return 0
+    if not only_loopback():
+        print("linksuite: run inside tests/isolated.sh", file=sys.stderr)
+        return 97
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+
+    def say(text):
+        print(f"[{time.monotonic() - t0:6.1f} s] {text}", flush=True)
+
+    rng = np.random.default_rng(args.seed + 5000)
+    res = {"command": " ".join(["launch_scripts/link.sh"] + sys.argv[1:]), "link": args.link,
+           "settings": PROFILES[args.link], "seed": args.seed}
+    with Link(out / "link", seed=args.seed, config=PROFILES[args.link]) as link, \
+            TwoSites(link, out, args.domain, profile=args.profile, say=say) as s:
+        demos = hotstab.generate(args.seed)[:args.demos]
+        learned = []
+        for d in demos:
+            b0 = link.stats()["up"]["out_bytes"]
+            rec = s.learn(d, timeout=60)
+            rec["link_up_bytes"] = link.stats()["up"]["out_bytes"] - b0
+            rec["message_bytes"] = s.op.model_bytes()
+            learned.append(rec)
+            say(f"demonstration {d.receptacle}: revision {rec['revision']} ({rec['states']} "
+                f"states, {rec['message_bytes']} B) held by the remote after "
+                f"{rec['delivery_s']} s")
+        published = sorted({m[2] for m in s.op.models()})
+        held = sorted({x[3] for x in s.rem.statuses(0) if x[3] > 0})
+        res["learning"] = {"demonstrations": learned, "published": published, "held": held,
+                           "delivery_s": [r["delivery_s"] for r in learned]}
+        alive = [false_switches(s, args.alive_minutes * 60, say)]
+        restart_remote(s, {"heartbeat_timeout": args.timeout})
+        alive.append(false_switches(s, args.alive_minutes * 60, say))
+        res["alive"] = alive
+        truth = {}
+        for d in demos:
+            truth.setdefault(d.receptacle, []).append(kin.fk(kin.mirror(d.q[-1]), "right"))
+        cuts = []
+        for n in range(args.cuts):
+            r = "ABC"[n % 3] if "ABC"[n % 3] in truth else demos[0].receptacle
+            d = hotstab.make_demonstration(rng, r)
+            rec = s.cut_trial(d, float(rng.uniform(0.1, 0.9)), np.mean(truth[r], axis=0))
+            rec["receptacle"] = r
+            cuts.append(rec)
+            say(f"cut {n + 1}/{args.cuts} ({r}, phase {rec['phase']:.2f}, before: "
+                f"{rec['mode_before_cut']}): switched {rec['switched']} after "
+                f"{rec['latency_s']} s, end {100 * rec['error_m']:.2f} cm, teleop again "
+                f"{rec.get('resume_s')} s after the restore")
+        res["cuts"] = cuts
+        st = link.stats()
+        res["link_stats"] = st
+        ser = link.ctl.series(0)
+        (out / "series.json").write_text(json.dumps(ser))
+        res["bin_s"] = ser["bin_s"]
+        res["heartbeat_timeout_cuts"] = s.heartbeat_timeout
+        res["control_period"] = s.control_period
+    (out / "report.json").write_text(json.dumps(res, indent=1, default=str))
+    figure(out / "fig_link.svg", ser["bins"], [c["cut_ns"] for c in cuts], ser["bin_s"],
+           PROFILES[args.link]["up"].get("rate", 0), PROFILES[args.link]["down"].get("rate", 0))
+    write_report(out, res)
+    print(f"report: {out}/report.md")
+    return 0
+
+
+def write_report(out, res):
+    L = res["learning"]
+    dl = [x for x in L["delivery_s"] if x is not None]
+    valid = [c for c in res["cuts"] if c["mode_before_cut"] == TELEOP]
+    bound = res["heartbeat_timeout_cuts"] + res["control_period"]
+    lat = [c["latency_s"] for c in valid if c["latency_s"] is not None]
+    err = [100 * c["error_m"] for c in valid]
+    resume = [c["resume_s"] for c in res["cuts"] if c.get("resume_s") is not None]
+    up = res["settings"]["up"]
+    budget = up.get("rate", 0) / 8 / 2.0  # bytes per revision at 2 Hz publication
+    lines = [
+        "# Two sites over the emulated link (plain DDS)", "",
+        f"Command: `{res['command']}`; link `{res['link']}`: {json.dumps(res['settings'])}.", "",
+        "## Model delivery", "",
+        f"- revisions published (operator site): {len(L['published'])}; held by the remote "
+        f"(its status): {len(L['held'])}; the last of each demonstration held: "
+        f"{sum(1 for r in L['demonstrations'] if r['held_ns'] is not None)}/"
+        f"{len(L['demonstrations'])}",
+        f"- end of demonstration → remote holds its revision: p50 {pct(dl, 50):.2f} s, "
+        f"max {max(dl):.2f} s" if dl else "- no revision delivered",
+        "- model message (CDR) per revision: " + ", ".join(
+            f"{r['message_bytes']} B" for r in L["demonstrations"]) +
+        f"; up-link bytes delivered while learning each demonstration (all traffic): " +
+        ", ".join(f"{r['link_up_bytes'] / 1000:.0f} kB" for r in L["demonstrations"]) +
+        f"; budget at 2 Hz publication: {budget / 1000:.0f} kB per revision", "",
+        "## False switches on an alive link", "",
+        "| heartbeat_timeout | minutes | false switches | teleop share |", "|---|---|---|---|"]
+    for a in res["alive"]:
+        lines.append(f"| {a['heartbeat_timeout']} s | {a['seconds'] / 60:.1f} | {a['switches']} | "
+                     f"{100 * a['teleop_fraction']:.0f} % |")
+    lines += [
+        "", "## Cuts in both directions", "",
+        f"- {len(res['cuts'])} cuts, {len(valid)} with the remote in teleop at the cut "
+        f"(heartbeat_timeout {res['heartbeat_timeout_cuts']} s)",
+        f"- switched to autonomous: {sum(1 for c in valid if c['switched'])}/{len(valid)}; "
+        f"within timeout + one period ({bound:.2f} s) of the last heartbeat delivered into "
+        f"the remote site (+40 ms status allowance): "
+        f"{sum(1 for x in lat if x <= bound + 0.04)}/{len(valid)}",
+        f"- switch latency p50 {pct(lat, 50):.3f} s, max {max(lat):.3f} s" if lat else "",
+        f"- finished within 1 cm: {sum(1 for e in err if e < 1)}/{len(valid)} "
+        f"(end error p50 {pct(err, 50):.2f} cm, max {max(err):.2f} cm)" if err else "",
+        f"- teleop again after the restore: {len(resume)}/{len(res['cuts'])}, "
+        f"p50 {pct(resume, 50):.2f} s, max {max(resume):.2f} s" if resume else "",
+        "", "![link throughput](fig_link.svg)", "",
+        "## Link counters", "", "```", json.dumps({d: {k: v for k, v in res["link_stats"][d].items()
+                                                      if not isinstance(v, dict)}
+                                                  for d in ("up", "down")}, indent=1), "```"]
+    (out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
