@@ -104,3 +104,18 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
     assert rec["error_m"] < 0.01, rec
     assert rec["teleop_ns"] is not None, "teleop did not resume after the link came back"
     assert rec["teleop_ns"] > rec["restore_ns"]
+
+
+def test_no_discovery_without_multicast(tmp_path):
+    """A WAN that carries no multicast (the filter drops every multicast datagram):
+    RustDDS has no unicast initial peers, so the nodes never discover each other
+    and the remote never hears a heartbeat (README: what a WAN user needs)."""
+    cfg = {d: {**PROFILES["dexrov"][d], "mcast_ports": []} for d in ("up", "down")}
+    with Link(tmp_path / "link", seed=5, config=cfg) as link:
+        s = TwoSites(link, tmp_path, DOMAIN + 1, say=print)
+        with pytest.raises(Exception, match="remote_node in teleop"):
+            s.teleop_timeout = 20
+            s.__enter__()
+        s.close()
+        st = link.stats()
+    assert st["up"]["drop_filter_frames"] > 0  # discovery was tried, and filtered

@@ -73,6 +73,34 @@ def restart_remote(s, params):
     s.wait_status(lambda x: x[1] == TELEOP, 60, since_ns=t)
 
 
+class RssSampler:
+    """Resident memory (VmRSS, kB) of the node processes, once a second."""
+
+    def __init__(self, procs):
+        import threading
+        self.procs = procs
+        self.samples = {p.name: [] for p in procs}
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+        self._t.start()
+
+    def _run(self):
+        while not self._stop.wait(1.0):
+            for p in self.procs:
+                try:
+                    with open(f"/proc/{p.pid}/status") as f:
+                        kb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+                    self.samples[p.name].append(kb)
+                except (OSError, StopIteration, TypeError):
+                    pass
+
+    def stop(self):
+        self._stop.set()
+        self._t.join(5)
+        return {n: {"first_kb": v[0], "max_kb": max(v), "last_kb": v[-1]} if v else None
+                for n, v in self.samples.items()}
+
+
 def figure(path, series, cuts, bin_s, rate_up, rate_down):
     bins = series
     if not bins:
@@ -144,6 +172,7 @@ def main(argv=None):
            "settings": PROFILES[args.link], "seed": args.seed}
     with Link(out / "link", seed=args.seed, config=PROFILES[args.link]) as link, \
             TwoSites(link, out, args.domain, profile=args.profile, say=say) as s:
+        rss = RssSampler([s.operator])
         demos = hotstab.generate(args.seed)[:args.demos]
         learned = []
         for d in demos:
@@ -180,6 +209,7 @@ def main(argv=None):
         res["cuts"] = cuts
         st = link.stats()
         res["link_stats"] = st
+        res["rss"] = rss.stop()
         ser = link.ctl.series(0)
         (out / "series.json").write_text(json.dumps(ser))
         res["bin_s"] = ser["bin_s"]
@@ -237,6 +267,7 @@ def write_report(out, res):
         f"- teleop again after the restore: {len(resume)}/{len(res['cuts'])}, "
         f"p50 {pct(resume, 50):.2f} s, max {max(resume):.2f} s" if resume else "",
         "", "![link throughput](fig_link.svg)", "",
+        f"Operator resident memory (kB, first/max/last sample): {res.get('rss')}", "",
         "## Link counters", "", "```", json.dumps({d: {k: v for k, v in res["link_stats"][d].items()
                                                       if not isinstance(v, dict)}
                                                   for d in ("up", "down")}, indent=1), "```"]

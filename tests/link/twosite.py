@@ -70,6 +70,7 @@ class TwoSites:
         self.group = ProcessGroup()
         self.managers = []
         self.op = self.rem = None
+        self.teleop_timeout = 60.0
 
     def __enter__(self):
         try:
@@ -119,7 +120,8 @@ class TwoSites:
         self.wait(lambda: self.rem.joints() is not None, 20, "the remote site's joint states")
         self.wait(lambda: self.op.current() is not None, 20, "the operator site's joint states")
         t0 = time.monotonic()
-        self.wait(lambda: self.status() is not None and self.status()[1] == TELEOP, 60,
+        self.wait(lambda: self.status() is not None and self.status()[1] == TELEOP,
+                  self.teleop_timeout,
                   "remote_node in teleop (heartbeats across the link)")
         self.say(f"two sites up on domain {d}: remote in teleop {time.monotonic() - t0:.1f} s "
                  f"after its first joint state")
