@@ -76,15 +76,16 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
         rec = None
         for attempt in range(4):
             # The DexROV link makes the remote time out now and then while alive
-            # (see the README, "Two sites and a satellite link"): a cut only
-            # counts if the remote was in teleop when it happened.
+            # (see the README, "Two sites and a satellite link"), and its arm lags
+            # the operator's by the link's queue: a cut only counts if the remote
+            # was in teleop and had followed the operator to the motion's start.
             trial_demo = hotstab.make_demonstration(rng, demo.receptacle)
             rec = s.cut_trial(trial_demo, 0.5, target)
             rec["attempt"] = attempt
             say(json.dumps({k: rec[k] for k in ("mode_before_cut", "switched", "latency_s",
                                                 "since_heartbeat_at_switch", "error_m",
                                                 "resume_s")}))
-            if rec["mode_before_cut"] == TELEOP:
+            if rec["mode_before_cut"] == TELEOP and rec["engaged"]:
                 break
         st = link.stats()
         say(f"link: up {st['up']['out_bytes']} B delivered, down {st['down']['out_bytes']} B; "
@@ -93,6 +94,7 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
                                                           "link": st}, default=str))
 
     assert rec["mode_before_cut"] == TELEOP, "the remote was never in teleop at a cut"
+    assert rec["engaged"], "the remote arm never followed the operator to the start"
     assert rec["switched"] and rec["mode_after_cut"] == "autonomous"
     bound = s.heartbeat_timeout + s.control_period
     assert rec["latency_s"] <= bound + STATUS_ALLOWANCE, rec

@@ -197,7 +197,7 @@ class TwoSites:
                 "published_ns": rev[0], "held_ns": None if held is None else held[0],
                 "delivery_s": None if held is None else (held[0] - off_ns) / 1e9}
 
-    def engage(self, q_start, move_s=1.5, tol=0.01, timeout=8.0):
+    def engage(self, q_start, move_s=1.5, tol=0.01, timeout=15.0):
         """Operator arm to `q_start`; wait until the remote arm (mirrored, over the
         link's delay) is there."""
         self.op.move_to(d_list(q_start), move_s)
