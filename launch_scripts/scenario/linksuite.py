@@ -106,14 +106,14 @@ def figure(path, series, cuts, bin_s, rate_up, rate_down):
     if not bins:
         return
     t0 = bins[0][0]
-    xs = [(b[0] - t0) / 1e9 for b in bins]
-    up = [b[1] * 8 / bin_s / 1000 for b in bins]
-    down = [b[2] * 8 / bin_s / 1000 for b in bins]
-    # 1-s moving average for readability
-    k = max(1, int(round(1.0 / bin_s)))
+    k = max(1, int(round(1.0 / bin_s)))  # 1-s means
+    groups = [bins[i:i + k] for i in range(0, len(bins), k)]
+    xs = [(g[0][0] - t0) / 1e9 for g in groups]
+    up = [sum(b[1] for b in g) * 8 / (len(g) * bin_s) / 1000 for g in groups]
+    down = [sum(b[2] for b in g) * 8 / (len(g) * bin_s) / 1000 for g in groups]
 
     def smooth(v):
-        return [statistics.mean(v[max(0, i - k + 1):i + 1]) for i in range(len(v))]
+        return v
     c = svg.Canvas(760, 360, "Link throughput, two sites over the DexROV link (1-s mean)")
     top = max(max(up), max(down), rate_up / 1000) * 1.1
     ax = svg.Axes(c, (70, 45, 640, 250), (0, xs[-1]), (0, top), "time (s)",
@@ -146,6 +146,10 @@ def main(argv=None):
     p.add_argument("--cuts", type=int, default=20)
     p.add_argument("--timeout", type=float, default=1.5,
                    help="the remote's heartbeat_timeout for the cuts (and the 2nd alive run)")
+    p.add_argument("--operator-param", action="append", default=[], metavar="NAME:=VALUE",
+                   help="an operator_node parameter for the link, e.g. teleop_rate:=10.0")
+    p.add_argument("--start-timeout", type=float, default=60.0,
+                   help="seconds to wait for the remote's first teleop")
     p.add_argument("--report", metavar="DIR", help="only rebuild the report of a run")
     args = p.parse_args(argv)
     if args.report:
@@ -170,8 +174,27 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed + 5000)
     res = {"command": " ".join(["launch_scripts/link.sh"] + sys.argv[1:]), "link": args.link,
            "settings": PROFILES[args.link], "seed": args.seed}
-    with Link(out / "link", seed=args.seed, config=PROFILES[args.link]) as link, \
-            TwoSites(link, out, args.domain, profile=args.profile, say=say) as s:
+    ops = {}
+    for a in args.operator_param:
+        k, v = a.split(":=", 1)
+        ops[k] = float(v) if v.replace(".", "", 1).isdigit() else v
+    res["operator_params"] = ops
+    link = Link(out / "link", seed=args.seed, config=PROFILES[args.link]).start()
+    s = TwoSites(link, out, args.domain, profile=args.profile, say=say, operator_params=ops)
+    s.teleop_timeout = args.start_timeout
+    try:
+        s.start()
+    except Exception as e:
+        st = link.stats()
+        s.close()
+        link.close()
+        res.update(error=str(e), link_stats=st)
+        (out / "report.json").write_text(json.dumps(res, indent=1, default=str))
+        print(f"linksuite: {e}\nlink counters: " + json.dumps(
+            {d: {k: st[d][k] for k in ("in_bytes", "out_bytes", "drop_queue_frames",
+                                       "queue_max_bytes")} for d in ("up", "down")}))
+        return 1
+    try:
         rss = RssSampler([s.operator])
         demos = hotstab.generate(args.seed)[:args.demos]
         learned = []
@@ -215,6 +238,9 @@ def main(argv=None):
         res["bin_s"] = ser["bin_s"]
         res["heartbeat_timeout_cuts"] = s.heartbeat_timeout
         res["control_period"] = s.control_period
+    finally:
+        s.close()
+        link.close()
     (out / "report.json").write_text(json.dumps(res, indent=1, default=str))
     figure(out / "fig_link.svg", ser["bins"], [c["cut_ns"] for c in cuts], ser["bin_s"],
            PROFILES[args.link]["up"].get("rate", 0), PROFILES[args.link]["down"].get("rate", 0))
