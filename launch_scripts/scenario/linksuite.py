@@ -56,6 +56,42 @@ def false_switches(s, seconds, say):
             "teleop_fraction": teleop_s / seconds}
 
 
+def outages(s, seconds, period, length, say):
+    """The link cut both ways for `length` s every `period` s, for `seconds` s, the
+    operator's arm still: per outage, did the remote switch (it must if `length` >
+    heartbeat_timeout), and how long after the restore was it in teleop again;
+    switches outside an outage (+ the timeout) are false."""
+    s.wait_status(lambda x: x[1] == TELEOP, 30)
+    n0 = s.rem.counts()[0]
+    windows = []
+    t_end = time.monotonic() + seconds
+    while time.monotonic() + period <= t_end:
+        time.sleep(period - length)
+        a = s.link.cut("both")
+        time.sleep(length)
+        b = s.link.restore("both")
+        windows.append((a, b))
+    time.sleep(3.0)
+    st = s.rem.statuses(n0)
+    sw = [b[0] for a, b in zip(st, st[1:]) if a[1] == TELEOP and b[1] in (AUTONOMOUS, HOLD)]
+    back = [b[0] for a, b in zip(st, st[1:]) if a[1] != TELEOP and b[1] == TELEOP]
+    slack = int((s.heartbeat_timeout + 1.0) * 1e9)
+    per = []
+    for a, b in windows:
+        inside = [t for t in sw if a <= t <= b + slack]
+        resumed = [t for t in back if t > b]
+        per.append({"switched": bool(inside), "resume_s": (resumed[0] - b) / 1e9 if resumed else None})
+    false = [t for t in sw if not any(a <= t <= b + slack for a, b in windows)]
+    res = {"outages": len(windows), "period_s": period, "length_s": length,
+           "heartbeat_timeout": s.heartbeat_timeout,
+           "switched": sum(p["switched"] for p in per),
+           "resume_s": [p["resume_s"] for p in per], "false_switches": len(false)}
+    say(f"{len(windows)} outages of {length} s every {period} s: switched in "
+        f"{res['switched']}, false switches outside them {len(false)}, teleop again after "
+        f"{[round(x, 2) if x else None for x in res['resume_s']]} s")
+    return res
+
+
 def restart_remote(s, params):
     """remote_node again with other parameters (the model comes back latched)."""
     from scenario import nodes
@@ -146,6 +182,8 @@ def main(argv=None):
     p.add_argument("--cuts", type=int, default=20)
     p.add_argument("--timeout", type=float, default=1.5,
                    help="the remote's heartbeat_timeout for the cuts (and the 2nd alive run)")
+    p.add_argument("--outage-minutes", type=float, default=0.0,
+                   help="minutes of 2 s outages every 20 s (at --timeout), 0: none")
     p.add_argument("--operator-param", action="append", default=[], metavar="NAME:=VALUE",
                    help="an operator_node parameter for the link, e.g. teleop_rate:=10.0")
     p.add_argument("--start-timeout", type=float, default=60.0,
@@ -215,6 +253,8 @@ def main(argv=None):
         restart_remote(s, {"heartbeat_timeout": args.timeout})
         alive.append(false_switches(s, args.alive_minutes * 60, say))
         res["alive"] = alive
+        if args.outage_minutes > 0:
+            res["outages"] = outages(s, args.outage_minutes * 60, 20.0, 2.0, say)
         truth = {}
         for d in demos:
             truth.setdefault(d.receptacle, []).append(kin.fk(kin.mirror(d.q[-1]), "right"))
@@ -280,6 +320,12 @@ def write_report(out, res):
         lines.append(f"| {a['heartbeat_timeout']} s | {a['seconds'] / 60:.1f} | {a['switches']} | "
                      f"{100 * a['teleop_fraction']:.0f} % |")
     lines += [
+        "", "## Outages" if res.get("outages") else "",
+        (f"- {res['outages']['outages']} outages of {res['outages']['length_s']} s every "
+         f"{res['outages']['period_s']} s (heartbeat_timeout {res['outages']['heartbeat_timeout']}"
+         f" s): switched in {res['outages']['switched']}, false switches outside them "
+         f"{res['outages']['false_switches']}, teleop again after the restore: "
+         f"{res['outages']['resume_s']} s") if res.get("outages") else "",
         "", "## Cuts in both directions", "",
         f"- {len(res['cuts'])} cuts, {len(valid)} with the remote in teleop at the cut "
         f"(heartbeat_timeout {res['heartbeat_timeout_cuts']} s)",
