@@ -44,6 +44,7 @@ DOMAIN = 71
 # is alive (README, "Two sites and a satellite link"). A user on this link sets:
 HEARTBEAT_TIMEOUT = float(os.environ.get("TWO_SITE_HEARTBEAT_TIMEOUT", "1.5"))
 LINK = os.environ.get("TWO_SITE_LINK", "dexrov")
+MIN_LEFT = 0.03  # m: the remote must have this far to go on its own after the cut
 STATUS_ALLOWANCE = 0.040  # s: /remote/status from the node to the monitor, same site
 
 pytestmark = [
@@ -78,14 +79,15 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
             # The DexROV link makes the remote time out now and then while alive
             # (see the README, "Two sites and a satellite link"), and its arm lags
             # the operator's by the link's queue: a cut only counts if the remote
-            # was in teleop and had followed the operator to the motion's start.
+            # was in teleop with its gripper still MIN_LEFT or more from the target.
             trial_demo = hotstab.make_demonstration(rng, demo.receptacle)
             rec = s.cut_trial(trial_demo, 0.5, target)
             rec["attempt"] = attempt
-            say(json.dumps({k: rec[k] for k in ("mode_before_cut", "switched", "latency_s",
+            say(json.dumps({k: rec[k] for k in ("mode_before_cut", "tip_at_cut_m", "switched",
+                                                "latency_s",
                                                 "since_heartbeat_at_switch", "error_m",
                                                 "resume_s")}))
-            if rec["mode_before_cut"] == TELEOP and rec["engaged"]:
+            if rec["mode_before_cut"] == TELEOP and rec["tip_at_cut_m"] > MIN_LEFT:
                 break
         st = link.stats()
         say(f"link: up {st['up']['out_bytes']} B delivered, down {st['down']['out_bytes']} B; "
@@ -94,7 +96,7 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
                                                           "link": st}, default=str))
 
     assert rec["mode_before_cut"] == TELEOP, "the remote was never in teleop at a cut"
-    assert rec["engaged"], "the remote arm never followed the operator to the start"
+    assert rec["tip_at_cut_m"] > MIN_LEFT, "the remote arm was at the target at every cut"
     assert rec["switched"] and rec["mode_after_cut"] == "autonomous"
     bound = s.heartbeat_timeout + s.control_period
     assert rec["latency_s"] <= bound + STATUS_ALLOWANCE, rec

@@ -199,7 +199,7 @@ class TwoSites:
 
     def engage(self, q_start, move_s=1.5, tol=0.01, timeout=15.0):
         """Operator arm to `q_start`; wait until the remote arm (mirrored, over the
-        link's delay) is there."""
+        link's delay) is there (True), or `timeout` s (False: it lags the operator)."""
         self.op.move_to(d_list(q_start), move_s)
         target = kin.mirror(np.asarray(q_start))
         deadline = time.monotonic() + timeout
@@ -228,6 +228,7 @@ class TwoSites:
         self.op.stream(d_list(demo.q[:k + 1]), demo.dt)
         n_hb0 = self.rem.counts()[1]
         before_cut = self.status()
+        q_cut = self.rem.joints()
         t_cut = self.link.cut("both")
         st = self.wait_status(lambda s: s[1] in (AUTONOMOUS, HOLD), self.heartbeat_timeout + 5,
                               since_ns=t_cut)
@@ -245,6 +246,8 @@ class TwoSites:
         tip = kin.fk(q_end, "right")
         rec = {"phase": phase, "goal": goal, "engaged": engaged, "cut_ns": t_cut,
                "mode_before_cut": None if before_cut is None else before_cut[1],
+               "tip_at_cut_m": None if q_cut is None else float(np.linalg.norm(
+                   kin.fk(np.asarray(q_cut), "right") - target)),
                "last_heartbeat_ns": last_hb, "last_heartbeat_monitor_ns": last_hb_monitor,
                "heartbeat_frames_watched": w["count"], "switch_ns": None if st is None else st[0],
                "switched": auto, "mode_after_cut": None if st is None else MODE[st[1]],
