@@ -17,7 +17,6 @@ Writes report.md, report.json and fig_link.svg (link throughput) to `--out`.
 
 import argparse
 import json
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -147,15 +146,12 @@ def figure(path, series, cuts, bin_s, rate_up, rate_down):
     xs = [(g[0][0] - t0) / 1e9 for g in groups]
     up = [sum(b[1] for b in g) * 8 / (len(g) * bin_s) / 1000 for g in groups]
     down = [sum(b[2] for b in g) * 8 / (len(g) * bin_s) / 1000 for g in groups]
-
-    def smooth(v):
-        return v
     c = svg.Canvas(760, 360, "Link throughput, two sites over the DexROV link (1-s mean)")
     top = max(max(up), max(down), rate_up / 1000) * 1.1
     ax = svg.Axes(c, (70, 45, 640, 250), (0, xs[-1]), (0, top), "time (s)",
                   "delivered (kb/s)")
-    ax.line(xs, smooth(up), stroke="#1f77b4")
-    ax.line(xs, smooth(down), stroke="#d62728")
+    ax.line(xs, up, stroke="#1f77b4")
+    ax.line(xs, down, stroke="#d62728")
     for r, colour in ((rate_up, "#1f77b4"), (rate_down, "#d62728")):
         ax.line([0, xs[-1]], [r / 1000, r / 1000], stroke=colour, width=0.8,
                 stroke_dasharray="4 3")
