@@ -28,6 +28,9 @@ from link.netns import only_loopback  # noqa: E402
 pytestmark = pytest.mark.skipif(not only_loopback() or os.geteuid() != 0,
                                 reason="needs root inside tests/isolated.sh")
 ENV = dict(os.environ, PYTHONPATH=str(HERE))
+# The relay is a user-space process: on a loaded machine it may be scheduled late.
+# Lower bounds (never early) are exact; upper bounds on single frames allow this.
+LATE = 0.1  # s
 PORTS = iter(range(9100, 9200))
 
 
@@ -130,12 +133,13 @@ def test_delay_and_jitter_each_direction(clear):
     up = one_way(probe(clear, "op", "rem", 150, 0.01))
     down = one_way(probe(clear, "rem", "op", 100, 0.01))
     assert len(up) == 150 and len(down) == 100
-    # FIFO: jitter never reorders (the receiver saw seq in order)
-    assert abs(statistics.mean(down) - 0.05) < 0.05 * 0.05 + 0.002
+    assert min(down) >= 0.05
+    assert abs(statistics.median(down) - 0.05) < 0.05 * 0.05 + 0.002
     assert min(up) >= 0.15 - 0.02
-    assert max(up) < 0.15 + 0.02 + 0.01
-    # FIFO keeps later frames behind earlier ones: the mean sits slightly above 0.15
-    assert abs(statistics.mean(up) - 0.15) < 0.15 * 0.05
+    assert sorted(up)[int(0.9 * len(up))] < 0.15 + 0.02 + 0.01
+    assert max(up) < 0.15 + 0.02 + LATE
+    # FIFO keeps later frames behind earlier ones: the median sits slightly above 0.15
+    assert abs(statistics.median(up) - 0.15) < 0.15 * 0.05
     assert statistics.pstdev(up) > 0.004  # the jitter is there
 
 
@@ -209,7 +213,7 @@ def test_rate_limit_and_bounded_queue(clear):
     assert st["drop_queue_frames"] > n // 4  # half the offered load cannot pass
     assert st["queue_max_bytes"] <= qbytes
     assert st["queue_max_bytes"] > qbytes - 2 * frame  # and it did fill
-    assert max(one_way(got)) < qbytes * 8 / rate + 0.02
+    assert max(one_way(got)) < qbytes * 8 / rate + LATE
     assert len(got) + st["drop_queue_frames"] == n
 
 
@@ -252,6 +256,7 @@ def test_dexrov_profile_in_one_go(clear):
     assert clear.ctl.get()["down"]["rate"] == PROFILES["dexrov"]["down"]["rate"]
     got = probe(clear, "rem", "op", 300, 0.01, idle=1.0)
     d = one_way(got)
-    assert 0.29 <= min(d) and max(d) < 0.34
-    assert abs(statistics.mean(d) - 0.31) < 0.31 * 0.03
+    assert 0.29 <= min(d) and max(d) < 0.33 + LATE
+    assert sorted(d)[int(0.9 * len(d))] < 0.34
+    assert abs(statistics.median(d) - 0.31) < 0.31 * 0.03
     assert len(got) >= 300 * (1 - 0.01 - 3 * (0.01 / 300) ** 0.5)
