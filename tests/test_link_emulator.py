@@ -161,10 +161,10 @@ def test_bernoulli_loss_rate(clear):
     lost = 1 - len(got) / n
     assert abs(lost - 0.2) < 3 * (0.2 * 0.8 / n) ** 0.5  # 3 sd of a binomial: 0.027
     st = clear.stats()["up"]
-    assert st["in_frames"] >= n
+    assert st["in_frames"] >= n - n // 100  # a loaded kernel may drop a few before the relay
     assert abs(st["drop_loss_frames"] / st["in_frames"] - 0.2) < 3 * (0.2 * 0.8 / n) ** 0.5
     # every probe the emulator dropped is missing at the receiver; on a loaded
-    # machine the kernel may drop a few more (socket or backlog), never fewer
+    # machine the kernel may drop a few more (TAP queue, socket), never fewer
     assert 0 <= (n - len(got)) - st["drop_loss_frames"] <= n // 100
 
 

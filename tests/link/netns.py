@@ -119,6 +119,8 @@ class Link:
             ["ip", "link", "set", "lo", "up"],
             ["ip", "link", "set", TAP, "address", MAC[s]],
             ["ip", "link", "set", TAP, "multicast", "on"],
+            # frames wait here until the relay reads them: room for ~10 s at 1000/s
+            ["ip", "link", "set", TAP, "txqueuelen", "10000"],
             ["sysctl", "-q", "-w", f"net.ipv6.conf.{TAP}.disable_ipv6=1"],
             ["ip", "link", "set", TAP, "up"],
             ["ip", "addr", "add", f"{ADDR[s]}/24", "dev", TAP],
