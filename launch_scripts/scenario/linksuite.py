@@ -170,7 +170,7 @@ def main(argv=None):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="out/link")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--domain", type=int, default=47)
+    p.add_argument("--domain", type=int, default=50)
     p.add_argument("--profile", choices=["release", "debug"])
     p.add_argument("--link", default="dexrov", choices=sorted(PROFILES))
     p.add_argument("--demos", type=int, default=6)
