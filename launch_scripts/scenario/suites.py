@@ -273,6 +273,53 @@ def flap_trial(s, rng, receptacle, hz, label, start_phase=0.25, end_phase=0.7):
                                       if x["state"] == "off"))
 
 
+def late_intent_trial(s, rng, receptacle, phase, truth, label="late intent", up_s=1.0):
+    """The link drops at `phase` of a reach before the operator declared the goal
+    (no intent on the link: the remote waits, or finishes if it is sure), comes
+    back for `up_s` carrying the intent (the receptacle's end state), and drops
+    again: the remote must finish at the intended receptacle."""
+    d = hotstab.make_demonstration(rng, receptacle)
+    i0, i1 = reach_bounds(d.q)
+    k = int(round(i0 + phase * (i1 - i0)))
+    goal = explicit_goal(s, truth, receptacle)(d.q[k])
+    s.set_intent(None)
+    s.engage(d.q[0])
+    t_start = time.monotonic_ns()
+    s.demonstrator.stream(d.q[:k + 1], d.dt)
+    s.heartbeat.pause()
+    t_drop = s.heartbeat.switches[-1]["mono_ns"]
+    _, first = s.monitor.wait_status(lambda x: x.mode in (AUTONOMOUS, HOLD),
+                                     s.heartbeat_timeout + 5, since_ns=t_drop)
+    time.sleep(1.0)
+    _, before = s.monitor.last_status()
+    first_reason = str(getattr(before, "reason", ""))
+    s.set_intent(goal)
+    s.heartbeat.resume()
+    time.sleep(up_s)
+    s.heartbeat.pause()
+    t_drop2 = s.heartbeat.switches[-1]["mono_ns"]
+    t_auto, st = s.monitor.wait_status(lambda x: x.mode == AUTONOMOUS, s.heartbeat_timeout + 5,
+                                       since_ns=t_drop2)
+    t_hold, _ = s.monitor.wait_status(lambda x: x.mode == HOLD, 40, since_ns=t_auto or t_drop2)
+    time.sleep(0.3)
+    q_end = s.monitor.joints("right")
+    _, last = s.monitor.last_status()
+    reason = str(getattr(last, "reason", "")) if last is not None else ""
+    auto_reason = str(getattr(st, "reason", "")) if st is not None else ""
+    return s.event("trial", label=label, receptacle=receptacle, phase=phase, drop_index=k,
+                   reach=[i0, i1], samples=len(d.q), dt=d.dt, start_ns=t_start,
+                   drop_ns=t_drop2, first_drop_ns=t_drop, autonomous_ns=t_auto,
+                   hold_ns=t_hold, switched=t_auto is not None, finished=t_hold is not None,
+                   goal_state=int(st.goal_state) if st else -1,
+                   goal_probability=float(st.goal_probability) if st else 0.0,
+                   intent=int(goal), first_reason=first_reason,
+                   first_mode=int(first.mode) if first is not None else -1,
+                   autonomous_reason=auto_reason, reason=reason,
+                   waited=reason.startswith("goal uncertain"),
+                   q_end=q_end.tolist(), tip_end=kin.fk(q_end, "right").tolist(),
+                   latency_s=None if t_auto is None else (t_auto - t_drop2) / 1e9)
+
+
 def operator_restart(s, between=True, rng=None):
     """Kill operator_node with SIGKILL and start it again (resuming from its model
     file). `between`: while idle; else in the middle of a demonstration. Returns
@@ -418,6 +465,14 @@ def faults(out, drops=30, seed=1, domain_id=44, profile=None, learn_mode="stream
                       f"{rec['mode_changes_while_flapping']} mode changes, autonomous "
                       f"{'yes' if rec['autonomous_while_flapping'] else 'no'}")
 
+        def late_intent_section():
+            for r, phase in (("A", 0.3), ("B", 0.5), ("C", 0.4)):
+                rec = late_intent_trial(s, rng, r, phase, truth)
+                say_trial(s, rec, truth)
+                s.say(f"   before the intent: {rec['first_reason'] or 'autonomous'}; after: "
+                      f"{rec['autonomous_reason']}")
+            s.set_intent(None)
+
         def operator_section():
             operator_restart(s, between=True)
             rec = s.trial("A", rng, 0.8, label="after operator restart")
@@ -445,6 +500,7 @@ def faults(out, drops=30, seed=1, domain_id=44, profile=None, learn_mode="stream
 
         for title, fn in (("link drops at random phases of the reach", drops_section),
                           ("flapping heartbeat", flap_section),
+                          ("late intent: the link returns for 1 s with it", late_intent_section),
                           ("operator killed and restarted", operator_section),
                           ("remote killed and restarted mid-task", remote_section),
                           ("invalid models from a foreign peer", injection_section)):
@@ -542,6 +598,17 @@ def fault_sections(run, summary, truth, trials):
         checks.append(("every flapping trial finished at its receptacle or waited "
                        "(goal uncertain), none at another",
                        all(report.outcome_of(t) in ("intended", "waited") for t in flaps)))
+
+    lates = [t for t in trials if t.get("label") == "late intent"]
+    if lates:
+        lines = [f"- {t['receptacle']}, link dropped at {t['phase']:.1f} of the reach with no "
+                 f"intent: {t.get('first_reason') or 'autonomous'}; back for 1 s with the "
+                 f"intent (end state {t.get('intent')}), dropped again: "
+                 f"{t.get('autonomous_reason')}; finished {_num(t.get('error_cm'))} cm from "
+                 f"the receptacle" for t in lates]
+        sections.append({"title": "Late intent", "text": "\n".join(lines)})
+        checks.append(("late intent: every trial finished at the intended receptacle",
+                       all(t.get("success") for t in lates)))
 
     restarts = run.of_kind("operator_restart")
     if restarts:
