@@ -253,25 +253,19 @@ pub fn decide(
     }
 }
 
-/// Whether the arm is in the motion `goals` share (its most probable state
-/// leads to all of them).
-fn branch_point_is_ahead(model: &PreparedModel, situation: &Situation, goals: &[usize]) -> bool {
-    let chain = model.generator.chain();
-    let m = situation.most_likely_state;
-    m < chain.state_count() && goals.iter().all(|&g| chain.reaching(g)[m])
-}
-
 /// Where the motions towards `goals` part: with the arm in a state that leads
 /// to all of them (the situation's most probable state), the last such state
 /// along the most probable transitions from it; with the arm past that point,
 /// the state leading to all of them and out of their shared part whose mean is
-/// nearest to the arm. `None` if no state leads to all of them.
+/// nearest to the arm. With it, whether it is still ahead of the arm (the arm
+/// in the shared motion, not yet in that state). `None` if no state leads to
+/// all of them.
 pub fn branch_point(
     model: &PreparedModel,
     situation: &Situation,
     goals: &[usize],
     arm: &[f64],
-) -> Option<usize> {
+) -> Option<(usize, bool)> {
     let chain = model.generator.chain();
     let k = chain.state_count();
     let reach: Vec<Vec<bool>> = goals.iter().map(|&g| chain.reaching(g)).collect();
@@ -295,7 +289,7 @@ pub fn branch_point(
                     seen[j] = true;
                     b = j;
                 }
-                _ => return Some(b),
+                _ => return Some((b, b != m)),
             }
         }
     }
@@ -309,6 +303,7 @@ pub fn branch_point(
     (0..k)
         .filter(|&s| shared(s) && (0..k).any(|j| chain.transition(s, j) > 0.0 && !shared(j)))
         .min_by(|&a, &b| distance(a).total_cmp(&distance(b)).then(a.cmp(&b)))
+        .map(|b| (b, false))
 }
 
 /// `P(state, remaining | ξ_1..T, the task ends in goal)`: eq. (1)'s
@@ -457,9 +452,8 @@ impl Plan {
                 let situation = model.generator.situation(window)?;
                 let arm = window.last().expect("not empty");
                 let goals: Vec<usize> = candidates.iter().map(|(g, _)| *g).collect();
-                let branch = branch_point(&model, &situation, &goals, arm);
-                let ahead = branch.is_some_and(|b| b != situation.most_likely_state)
-                    && branch_point_is_ahead(&model, &situation, &goals);
+                let found = branch_point(&model, &situation, &goals, arm);
+                let (branch, ahead) = (found.map(|(b, _)| b), found.is_some_and(|(_, a)| a));
                 let states = match (branch, goals.first()) {
                     (Some(b), Some(&top)) if ahead => {
                         // The way to the most likely goal, as far as the branch point.

@@ -838,7 +838,12 @@ impl RemoteController {
             },
         };
         let window = self.window(&model, secs_to_nanos(self.settings.situation_window));
-        let goal_window = self.window(&model, secs_to_nanos(self.settings.goal_window));
+        // The same window unless the goal's is set apart (empty: the same).
+        let goal_window = if self.settings.goal_window == self.settings.situation_window {
+            Vec::new()
+        } else {
+            self.window(&model, secs_to_nanos(self.settings.goal_window))
+        };
         match Plan::new(
             model,
             &window,

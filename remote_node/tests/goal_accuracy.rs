@@ -91,6 +91,20 @@ fn arm_record(params: &RemoteParams, demo: &[[f64; 7]], dt: f64, fraction: f64) 
     panic!("no switch out of teleop");
 }
 
+/// The receptacle whose mean demonstrated end point is nearest to where end
+/// state `g`'s mean puts the left tip.
+fn receptacle_of(model: &Model, new: &NewDemos, g: usize) -> String {
+    let mu: [f64; 7] = model.means[g].as_slice().try_into().unwrap();
+    let p = tip_position(Arm::Left, &mu);
+    let d = |r: &NewReceptacle| (p - nalgebra::Point3::from(r.mean_end_point_left)).norm();
+    new.receptacles
+        .iter()
+        .min_by(|a, b| d(a.1).partial_cmp(&d(b.1)).unwrap())
+        .unwrap()
+        .0
+        .clone()
+}
+
 /// The last `span` seconds of `record` (one sample every `dt`), as the
 /// controller's history resamples it.
 fn last(record: &[Vec<f64>], span: f64, dt: f64) -> Vec<Vec<f64>> {
@@ -154,21 +168,7 @@ fn goal_accuracy_against_drop_phase() {
         let mut sums = vec![0; PHASES.len()];
         let mut all = 0;
         for (seed, prepared, model) in &models {
-            let receptacle_of = |g: usize| {
-                let mu: [f64; 7] = model.means[g].as_slice().try_into().unwrap();
-                let p = tip_position(Arm::Left, &mu);
-                new.receptacles
-                    .iter()
-                    .min_by(|a, b| {
-                        let d = |r: &NewReceptacle| {
-                            (p - nalgebra::Point3::from(r.mean_end_point_left)).norm()
-                        };
-                        d(a.1).partial_cmp(&d(b.1)).unwrap()
-                    })
-                    .unwrap()
-                    .0
-                    .clone()
-            };
+            let receptacle_of = |g: usize| receptacle_of(model, &new, g);
             let dt = prepared.model.dt;
             let mut right = vec![0; PHASES.len()];
             let mut total = 0;
@@ -265,21 +265,7 @@ fn goal_calibration() {
             // (top probability, right) per phase.
             let mut outcomes: Vec<Vec<(f64, bool)>> = vec![vec![]; CALIBRATION_PHASES.len()];
             for (prepared, model) in &models {
-                let receptacle_of = |g: usize| {
-                    let mu: [f64; 7] = model.means[g].as_slice().try_into().unwrap();
-                    let p = tip_position(Arm::Left, &mu);
-                    new.receptacles
-                        .iter()
-                        .min_by(|a, b| {
-                            let d = |r: &NewReceptacle| {
-                                (p - nalgebra::Point3::from(r.mean_end_point_left)).norm()
-                            };
-                            d(a.1).partial_cmp(&d(b.1)).unwrap()
-                        })
-                        .unwrap()
-                        .0
-                        .clone()
-                };
+                let receptacle_of = |g: usize| receptacle_of(model, &new, g);
                 for (name, per_phase) in &records {
                     for (k, record) in per_phase.iter().enumerate() {
                         let w = last(record, window, prepared.model.dt);

@@ -11,7 +11,7 @@ use common::*;
 use msgs::{HeartbeatFrame, HsmmModel, Intent};
 use proptest::prelude::*;
 use remote_node::autonomy::GoalSource;
-use remote_node::{Event, Mode, Nanos, RemoteController, RemoteParams};
+use remote_node::{Event, Mode, Nanos, RemoteController, RemoteParams, Status};
 
 /// `small_model`'s state means (operator arm): 0 → 1 → {2, 3}.
 fn mean(model: &hsmm::Model, state: usize) -> [f64; 7] {
@@ -25,14 +25,17 @@ struct Outcome {
     reason: String,
     /// Every command, to check the limits.
     commands: Vec<Vec<f64>>,
+    statuses: Vec<Status>,
 }
 
 /// The operator moves to `stop` (teleop), heartbeats carrying `frame` until
 /// `cut_ms`, then the link is lost; runs `ms` in all.
 fn run(params: &RemoteParams, stop: [f64; 7], frame: &str, cut_ms: u64, ms: u64) -> Outcome {
-    run_with(&small_model(1), params, stop, frame, cut_ms, ms)
+    run_with(&small_model(1), params, stop, frame, cut_ms, ms, |_| {})
 }
 
+/// [`run`] with `model`, and `setup` called on the controller once the model
+/// is in use.
 fn run_with(
     model: &hsmm::Model,
     params: &RemoteParams,
@@ -40,10 +43,12 @@ fn run_with(
     frame: &str,
     cut_ms: u64,
     ms: u64,
+    setup: impl FnOnce(&mut RemoteController),
 ) -> Outcome {
     let t0: Nanos = 1_000 * MS;
     let mut c = controller(params, t0);
     c.handle_model(t0, &HsmmModel::from(model)).unwrap();
+    setup(&mut c);
     let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
     let mut trace = Trace::default();
     let mut events = Vec::new();
@@ -87,6 +92,7 @@ fn run_with(
             .iter()
             .map(|(_, c)| c.values.clone())
             .collect(),
+        statuses: trace.statuses,
     }
 }
 
@@ -176,6 +182,7 @@ fn stale_or_malformed_intents_are_never_used() {
             &f,
             2_000,
             6_000,
+            |_| {},
         );
         let used =
             o.c.plan()
@@ -202,6 +209,7 @@ fn stale_or_malformed_intents_are_never_used() {
         &frame(Some(intent(3, 2)), "small"),
         2_000,
         6_000,
+        |_| {},
     );
     assert_eq!(o.c.plan().and_then(|p| p.goal()).map(|g| g.state), Some(2));
 }
@@ -325,55 +333,21 @@ fn goals_by_name() {
         "{e}"
     );
     // Driven to the branch point and cut: finishes at B (state 3), says so.
-    let o = run_named(&model, "B");
-    assert!(o.reason.contains("3 (B)"), "{}", o.reason);
-    let end = baxter::mirror_joints(&mean(&model, 3));
-    assert!(dist(&o.arm, &end) < 0.01);
-}
-
-fn run_named(model: &hsmm::Model, name: &str) -> Outcome {
-    let params = RemoteParams::default();
-    let t0: Nanos = 1_000 * MS;
-    let mut c = controller(&params, t0);
-    c.handle_model(t0, &HsmmModel::from(model)).unwrap();
-    c.handle_goal_name(t0, name).unwrap();
-    let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
-    let stop = mean(model, 1);
-    let mut statuses = Vec::new();
-    let mut t = t0;
-    while t < t0 + 8_000 * MS {
-        let rel = (t - t0) / MS;
-        if rel < 2_000 {
-            if rel.is_multiple_of(50) {
-                c.handle_heartbeat(t);
-            }
-            let s = (rel as f64 / 1000.0).min(1.0);
-            let q: Vec<f64> = (0..7)
-                .map(|i| NEUTRAL[i] + s * (stop[i] - NEUTRAL[i]))
-                .collect();
-            c.handle_teleop_command(t, &joint_state(&left_names(), &q, &[]))
-                .unwrap();
-        }
-        arm.step(0.01);
-        c.handle_joint_state(t, &arm.state()).unwrap();
-        if let Some(cmd) = c.poll_command(t) {
-            arm.held = Some(cmd);
-        }
-        while let Some(s) = c.poll_status(t) {
-            statuses.push(s);
-        }
-        while c.poll_event().is_some() {}
-        t += 10 * MS;
-    }
-    let reason = statuses
+    let o = run_with(
+        &model,
+        &params,
+        mean(&model, 1),
+        &frame(None, "small"),
+        2_000,
+        8_000,
+        |c| c.handle_goal_name(t0, "B").unwrap(),
+    );
+    let reason = o
+        .statuses
         .iter()
         .find(|s| s.mode == Mode::Autonomous)
         .map_or(String::new(), |s| s.reason.clone());
-    Outcome {
-        reason,
-        arm: arm.q,
-        c,
-        events: vec![],
-        commands: vec![],
-    }
+    assert!(reason.contains("3 (B)"), "{reason}");
+    let end = baxter::mirror_joints(&mean(&model, 3));
+    assert!(dist(&o.arm, &end) < 0.01);
 }
