@@ -159,24 +159,9 @@ def left_positions(msg):
 
 
 def resample(times, values, first_ns, samples):
-    """The node's rule (operator_node/src/resample.rs), written again: grid time
-    g = first + k·dt; between the inputs a ≤ g ≤ b, q = (1 − w)·q_a + w·q_b with
-    w = (g − t_a)/(t_b − t_a) from integer nanoseconds."""
-    import bisect
-    import numpy as np
-    out = []
-    for k in range(samples):
-        g = first_ns + k * DT_NS
-        b = bisect.bisect_left(times, g)
-        assert b < len(times), f"grid time {g} after the last joint state"
-        if times[b] == g:
-            out.append(np.array(values[b]))
-            continue
-        a = b - 1
-        assert a >= 0, f"grid time {g} before the first joint state"
-        w = float(g - times[a]) / float(times[b] - times[a])
-        out.append((1.0 - w) * np.array(values[a]) + w * np.array(values[b]))
-    return out
+    """operator_node's rule at its dt (`world.resample`)."""
+    from world.resample import resample as grid
+    return grid(times, values, first_ns, samples, DT_NS)
 
 
 def hsmm_learn(demos, workdir, *extra):

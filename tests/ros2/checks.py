@@ -632,24 +632,9 @@ class Peer:
 
 
 def resample(times, values, first_ns, samples):
-    """operator_node's rule (operator_node/src/resample.rs), written again: grid
-    g = first + k·dt; between inputs a ≤ g ≤ b, q = (1 − w)·q_a + w·q_b,
-    w = (g − t_a)/(t_b − t_a) from integer nanoseconds."""
-    import bisect
-    import numpy as np
-    out = []
-    for k in range(samples):
-        g = first_ns + k * DT_NS
-        b = bisect.bisect_left(times, g)
-        assert b < len(times), f"grid time {g} after the last joint state"
-        if times[b] == g:
-            out.append(np.array(values[b]))
-            continue
-        a = b - 1
-        assert a >= 0, f"grid time {g} before the first joint state"
-        w = float(g - times[a]) / float(times[b] - times[a])
-        out.append((1.0 - w) * np.array(values[a]) + w * np.array(values[b]))
-    return out
+    """operator_node's rule at its dt (`world.resample`)."""
+    from world.resample import resample as grid
+    return grid(times, values, first_ns, samples, DT_NS)
 
 
 def sim_record(path):
