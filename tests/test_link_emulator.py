@@ -239,7 +239,11 @@ def test_cut_and_restore(clear):
     tx.wait(10)
     got = json.loads(rx.communicate(timeout=20)[0])["probes"]
     sent_at = [s for _, s, _ in got]
-    assert not any(t_cut - 0.05e9 < s < t_restore for s in sent_at)  # in flight at the cut: lost
+    # A frame is judged when the relay reads it from the TAP, which is a little after
+    # the probe stamped it (the host's scheduling; milliseconds on a loaded 2-core
+    # machine): one stamped just before the restore may be read just after it.
+    edge = 0.02e9
+    assert not any(t_cut - 0.05e9 < s < t_restore - edge for s in sent_at)  # in flight at the cut: lost
     assert any(s < t_cut for s in sent_at) and any(s > t_restore for s in sent_at)
     st = clear.stats()["up"]
     assert st["drop_cut_frames"] >= 95
