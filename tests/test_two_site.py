@@ -110,10 +110,26 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
     assert rec["teleop_ns"] > rec["restore_ns"]
 
 
+def test_static_peers_discover_without_multicast(tmp_path):
+    """A WAN that carries no multicast (the filter drops every multicast datagram),
+    each node given the other site's address in ROS_STATIC_PEERS (and the sites'
+    Cyclone monitors the same as peers): discovery goes by unicast, the remote
+    hears the heartbeats (teleop) and holds the model of a demonstration."""
+    cfg = {d: {**PROFILES["dexrov"][d], "mcast_ports": []} for d in ("up", "down")}
+    with Link(tmp_path / "link", seed=6, config=cfg) as link, \
+            TwoSites(link, tmp_path, DOMAIN + 2, say=print, static_peers=True,
+                     remote_params={"heartbeat_timeout": HEARTBEAT_TIMEOUT}) as s:
+        assert s.status()[1] == TELEOP
+        learned = s.learn(hotstab.generate(12)[0], timeout=60)
+        assert learned["held_ns"] is not None, "the model never reached the remote"
+        st = link.stats()
+    assert st["up"]["drop_filter_frames"] > 0 and st["down"]["drop_filter_frames"] > 0
+
+
 def test_no_discovery_without_multicast(tmp_path):
-    """A WAN that carries no multicast (the filter drops every multicast datagram):
-    RustDDS has no unicast initial peers, so the nodes never discover each other
-    and the remote never hears a heartbeat (README: what a WAN user needs)."""
+    """A WAN that carries no multicast (the filter drops every multicast datagram)
+    and no ROS_STATIC_PEERS: the nodes never discover each other and the remote
+    never hears a heartbeat (README: what a WAN user needs)."""
     cfg = {d: {**PROFILES["dexrov"][d], "mcast_ports": []} for d in ("up", "down")}
     with Link(tmp_path / "link", seed=5, config=cfg) as link:
         s = TwoSites(link, tmp_path, DOMAIN + 1, say=print)

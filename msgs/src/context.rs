@@ -1,9 +1,12 @@
-//! The DDS domain: `ROS_DOMAIN_ID` and a ros2-client `Context` for it.
+//! The DDS domain: `ROS_DOMAIN_ID`, `ROS_STATIC_PEERS` and a ros2-client `Context`.
 //!
 //! `ros2_client::Context::new()` always joins domain 0 and reads no environment, so
-//! both nodes honour `ROS_DOMAIN_ID` through here.
+//! both nodes honour `ROS_DOMAIN_ID` through here, and `ROS_STATIC_PEERS` (Jazzy:
+//! hosts to discover by unicast, for networks without multicast).
 
-use ros2_client::dds::rustdds::DomainParticipant;
+use std::net::{IpAddr, ToSocketAddrs};
+
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::Context;
 use thiserror::Error;
 
@@ -63,14 +66,82 @@ pub fn domain_id_from_env() -> Result<u16, DomainIdError> {
 /// and writers announce their ROS 2 type hash as Jazzy's do
 /// ([`crate::type_hash`]): the participant is made here, told the hashes, then
 /// given to ros2-client (`ContextOptions` without security makes the same one).
+///
+/// The participant also announces itself by unicast to the hosts of
+/// `ROS_STATIC_PEERS` ([`static_peers_from_env`]; a malformed value is an error
+/// naming the entry).
 pub fn context_for_domain(domain_id: u16) -> ros2_client::CreateResult<Context> {
-    let participant = DomainParticipant::new(domain_id)?;
+    let peers = static_peers_from_env().map_err(|e| ros2_client::CreateError::BadParameter {
+        reason: e.to_string(),
+    })?;
+    let participant = DomainParticipantBuilder::new(domain_id)
+        .static_peers(peers)
+        .build()?;
     crate::type_hash::announce_type_hashes(&participant).map_err(|e| {
         ros2_client::CreateError::Internal {
             reason: e.to_string(),
         }
     })?;
     Context::from_domain_participant(participant)
+}
+
+/// The environment variable of the hosts to discover by unicast (ROS 2 Jazzy).
+pub const STATIC_PEERS_VAR: &str = "ROS_STATIC_PEERS";
+
+/// A `ROS_STATIC_PEERS` entry that names no host.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum StaticPeersError {
+    #[error(
+        "ROS_STATIC_PEERS entry {entry:?} is neither an IP address nor a host name that \
+         resolves: write addresses or names separated by ';' (e.g. \"10.0.0.2;robot.local\")"
+    )]
+    Unresolved { entry: String },
+    #[error("ROS_STATIC_PEERS is not valid Unicode")]
+    NotUnicode,
+}
+
+/// Parses `ROS_STATIC_PEERS` as ROS 2 does: entries separated by `;`, surrounding
+/// whitespace and empty entries ignored; each an IP address or a host name,
+/// resolved by `resolve` (IPv4 first).
+pub fn parse_static_peers(
+    value: &str,
+    resolve: impl Fn(&str) -> Vec<IpAddr>,
+) -> Result<Vec<IpAddr>, StaticPeersError> {
+    let mut peers = Vec::new();
+    for entry in value.split(';').map(str::trim).filter(|e| !e.is_empty()) {
+        let ip = match entry.parse::<IpAddr>() {
+            Ok(ip) => ip,
+            Err(_) => {
+                let found = resolve(entry);
+                found
+                    .iter()
+                    .find(|ip| ip.is_ipv4())
+                    .or(found.first())
+                    .copied()
+                    .ok_or_else(|| StaticPeersError::Unresolved {
+                        entry: entry.to_string(),
+                    })?
+            }
+        };
+        if !peers.contains(&ip) {
+            peers.push(ip);
+        }
+    }
+    Ok(peers)
+}
+
+/// The hosts of `ROS_STATIC_PEERS` (none when unset), names resolved by the system.
+pub fn static_peers_from_env() -> Result<Vec<IpAddr>, StaticPeersError> {
+    match std::env::var(STATIC_PEERS_VAR) {
+        Ok(value) => parse_static_peers(&value, |host| {
+            (host, 0)
+                .to_socket_addrs()
+                .map(|addrs| addrs.map(|a| a.ip()).collect())
+                .unwrap_or_default()
+        }),
+        Err(std::env::VarError::NotPresent) => Ok(Vec::new()),
+        Err(std::env::VarError::NotUnicode(_)) => Err(StaticPeersError::NotUnicode),
+    }
 }
 
 /// Why [`context_from_env`] failed.
@@ -98,6 +169,35 @@ pub fn context_from_env() -> Result<(Context, u16), ContextError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn static_peers_parse_like_ros() {
+        let none = |_: &str| Vec::new();
+        assert_eq!(parse_static_peers("", none), Ok(vec![]));
+        assert_eq!(parse_static_peers(" ; ;", none), Ok(vec![]));
+        let ips: Vec<IpAddr> = vec!["10.77.0.2".parse().unwrap(), "fe80::1".parse().unwrap()];
+        assert_eq!(
+            parse_static_peers(" 10.77.0.2 ;fe80::1;10.77.0.2", none),
+            Ok(ips)
+        );
+        // names resolve, IPv4 first
+        let resolve = |h: &str| match h {
+            "robot.local" => vec!["fe80::2".parse().unwrap(), "10.0.0.9".parse().unwrap()],
+            _ => vec![],
+        };
+        assert_eq!(
+            parse_static_peers("robot.local", resolve),
+            Ok(vec!["10.0.0.9".parse::<IpAddr>().unwrap()])
+        );
+        let err = parse_static_peers("10.0.0.1;no-such-host", resolve).unwrap_err();
+        assert_eq!(
+            err,
+            StaticPeersError::Unresolved {
+                entry: "no-such-host".into()
+            }
+        );
+        assert!(err.to_string().contains("\"no-such-host\""));
+    }
 
     #[test]
     fn parses_like_ros() {

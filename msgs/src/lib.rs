@@ -43,8 +43,8 @@ pub mod wire;
 pub use baxter_core_msgs::JointCommand;
 pub use builtin_interfaces::{Duration, Time};
 pub use context::{
-    context_for_domain, context_from_env, domain_id_from_env, parse_domain_id, ContextError,
-    DomainIdError,
+    context_for_domain, context_from_env, domain_id_from_env, parse_domain_id, parse_static_peers,
+    static_peers_from_env, ContextError, DomainIdError, StaticPeersError,
 };
 pub use convert::{model_to_message, ConvertError};
 pub use hsmm_msgs::{HsmmModel, RemoteStatus};

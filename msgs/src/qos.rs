@@ -52,6 +52,21 @@ pub fn sensor() -> QosProfile {
     ros_default()
 }
 
+/// The remote's readers of the operator's freshness streams (`/teleop/heartbeat`,
+/// `/teleop/command`): best-effort, volatile, keep-last 1. Only the newest sample
+/// matters, and on a long link a lost one must not hold back the ones behind it:
+/// a reliable reader delivers in order, so one lost heartbeat would stall the
+/// stream for a repair round trip (620 ms on DexROV, more than the heartbeat
+/// timeout) and every repair would compete with fresh samples for the link. The
+/// writers stay reliable (the topic's documented QoS; a reliable writer serves a
+/// best-effort reader best-effort, so other reliable readers keep their repairs).
+pub fn freshest() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+}
+
 /// Joint commands (`/robot/limb/<side>/joint_command`): reliable, volatile,
 /// keep-last 1. Only the newest command matters, so a writer never retransmits
 /// one that has been superseded.
@@ -79,5 +94,9 @@ mod tests {
         assert_eq!(sensor(), d);
         assert_eq!(command().history, History::KeepLast { depth: 1 });
         assert_eq!(command().durability, Durability::Volatile);
+        let f = freshest();
+        assert!(matches!(f.reliability, Reliability::BestEffort));
+        assert_eq!(f.durability, Durability::Volatile);
+        assert_eq!(f.history, History::KeepLast { depth: 1 });
     }
 }

@@ -59,8 +59,9 @@ pub async fn serve(
     let status_pub: Publisher<RemoteStatus> =
         publisher(node, &params.status_topic, non_blocking(qos::ros_default()))?;
     let states = subscription::<JointState>(node, &params.joint_states_topic, qos::sensor())?;
-    let teleop = subscription::<JointState>(node, &params.teleop_command_topic, qos::sensor())?;
-    let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::ros_default())?;
+    // Best-effort readers: a lost heartbeat or command never waits for a repair.
+    let teleop = subscription::<JointState>(node, &params.teleop_command_topic, qos::freshest())?;
+    let heartbeat = subscription::<Header>(node, &params.heartbeat_topic, qos::freshest())?;
     let models = subscription::<HsmmModel>(model_node, &params.model_topic, qos::latched())?;
     let goals = subscription::<Int32>(node, &params.goal_topic, qos::ros_default())?;
     let goal_names = subscription::<StdString>(node, &params.goal_name_topic, qos::ros_default())?;

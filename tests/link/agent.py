@@ -35,8 +35,23 @@ CYCLONE_URI = ("<CycloneDDS><Domain id=\"any\"><General><AllowMulticast>spdp"
                "</AllowMulticast></General></Domain></CycloneDDS>")
 
 
-def _enter(ns_path, paths):
-    os.environ["CYCLONEDDS_URI"] = CYCLONE_URI
+def cyclone_uri(peer=None):
+    """`CYCLONE_URI`, and with `peer` (an address) Cyclone's unicast discovery of
+    that host as well (its "initial peers"), for a link that carries no multicast:
+    SPDP to the well-known ports of participant indices 0..11 there, and this
+    participant at a well-known port of its own (`ParticipantIndex` auto) so that
+    the other site's static peers reach it."""
+    if peer is None:
+        return CYCLONE_URI
+    return ("<CycloneDDS><Domain id=\"any\"><General><AllowMulticast>spdp</AllowMulticast>"
+            f"</General><Discovery><Peers><Peer address=\"{peer}\"/></Peers>"
+            "<ParticipantIndex>auto</ParticipantIndex>"
+            "<MaxAutoParticipantIndex>11</MaxAutoParticipantIndex></Discovery>"
+            "</Domain></CycloneDDS>")
+
+
+def _enter(ns_path, paths, uri=CYCLONE_URI):
+    os.environ["CYCLONEDDS_URI"] = uri
     for p in reversed(paths):
         if p not in sys.path:
             sys.path.insert(0, p)
@@ -113,7 +128,7 @@ class RemAgent:
         self._dp = rt.participant(domain_id)
         self._status = rt.Collector(rt.reader(self._dp, "/remote/status", rt.RemoteStatus),
                                     poll_s=0.002)
-        self._hb = rt.Collector(rt.reader(self._dp, "/teleop/heartbeat", rt.Header),
+        self._hb = rt.Collector(rt.reader(self._dp, "/teleop/heartbeat", rt.Header, rt.freshest()),
                                 poll_s=0.002)
         self._states = Latest(rt.reader(self._dp, f"{prefix}/joint_states", rt.JointState))
         self._goal = rt.writer(self._dp, "/remote/goal", rt.Int32)
@@ -164,12 +179,13 @@ SiteManager.register("OpAgent", OpAgent)
 SiteManager.register("RemAgent", RemAgent)
 
 
-def start_manager(ns_path):
-    """A manager server inside the namespace `ns_path`; call `.OpAgent(domain)` /
-    `.RemAgent(domain)` on it, `.shutdown()` at the end."""
+def start_manager(ns_path, uri=CYCLONE_URI):
+    """A manager server inside the namespace `ns_path` (its Cyclone DDS configured by
+    `uri`); call `.OpAgent(domain)` / `.RemAgent(domain)` on it, `.shutdown()` at the
+    end."""
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # tests/
     repo = os.path.dirname(here)
     paths = [here, os.path.join(repo, "launch_scripts")]
     m = SiteManager(ctx=mp.get_context("spawn"))
-    m.start(initializer=_enter, initargs=(ns_path, paths))
+    m.start(initializer=_enter, initargs=(ns_path, paths, uri))
     return m

@@ -68,6 +68,10 @@ class Control:
         """Count deliveries in `direction` of frames containing `pattern` (bytes)."""
         return self.request("watch", name=name, dir=direction, hex=bytes(pattern).hex())
 
+    def capture(self, path=None, direction="up"):
+        """Write the frames offered to `direction` to the pcap file `path` (None: stop)."""
+        return self.request("capture", dir=direction, **({"path": str(path)} if path else {}))
+
     def watched(self):
         return self.request("watched")["watches"]
 

@@ -32,6 +32,10 @@ Control socket (Unix stream socket, one JSON object per line, one answer per lin
             -> from now on, count the frames delivered in `dir` that contain the
                bytes PATTERN, and keep the time of the last one
     {"cmd": "watched"} -> {"watches": {N: {"dir", "count", "last_ns"}}}
+    {"cmd": "capture", "dir": "up", "path": P} -> from now on, append every frame
+               offered to `dir` (before the shaper) to the pcap file P (ns
+               timestamps, CLOCK_MONOTONIC); {"cmd": "capture", "dir": "up"}
+               without a path stops it (see link.rtps for reading one)
     {"cmd": "quit"}
 Errors: {"ok": false, "error": "..."}. Times are CLOCK_MONOTONIC (ns), the clock
 of the scenario's records.
@@ -153,6 +157,7 @@ class Relay:
         self.write_errors = 0
         self.by_port = {"up": {}, "down": {}}  # key -> [frames, bytes] offered
         self.watches = {}  # name -> {"dir", "pattern", "count", "last_ns"}
+        self.captures = {}  # dir -> open pcap file
         self.series = Series()
         self.ctl = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         if os.path.exists(control_path):
@@ -206,6 +211,17 @@ class Relay:
         if cmd == "watched":
             return {"watches": {n: {k: v for k, v in w.items() if k != "pattern"}
                                 for n, w in self.watches.items()}}
+        if cmd == "capture":
+            for d in self._dirs(which):
+                old = self.captures.pop(d.name, None)
+                if old is not None:
+                    old.close()
+                if req.get("path"):
+                    f = open(req["path"], "wb")
+                    # pcap, nanosecond timestamps, Ethernet
+                    f.write(struct.pack("<IHHiIII", 0xA1B23C4D, 2, 4, 0, 0, 65535, 1))
+                    self.captures[d.name] = f
+            return {}
         if cmd == "quit":
             self.running = False
             return {}
@@ -270,6 +286,12 @@ class Relay:
                         c = self.by_port[name].setdefault(key, [0, 0])
                         c[0] += 1
                         c[1] += len(frame)
+                        cap = self.captures.get(name)
+                        if cap is not None:
+                            t = time.monotonic_ns()
+                            cap.write(struct.pack("<IIII", t // 1_000_000_000,
+                                                  t % 1_000_000_000, len(frame), len(frame)))
+                            cap.write(frame)
                         d.push(frame, time.monotonic(), key)
                 elif fd == self.ctl.fileno():
                     try:

@@ -32,7 +32,7 @@ from scenario import nodes
 from scenario.procs import Proc, ProcessGroup
 from scenario.session import reach_bounds
 
-from .agent import CYCLONE_URI, REM_PREFIX, start_manager
+from .agent import CYCLONE_URI, REM_PREFIX, cyclone_uri, start_manager
 
 WAITING, TELEOP, AUTONOMOUS, HOLD = 0, 1, 2, 3
 MODE = {0: "waiting", 1: "teleop", 2: "autonomous", 3: "hold"}
@@ -47,7 +47,7 @@ class TwoSites:
     """Everything of a two-site run on `link` (a started `link.Link`)."""
 
     def __init__(self, link, out_dir, domain_id, profile=None, say=print,
-                 operator_params=None, remote_params=None):
+                 operator_params=None, remote_params=None, static_peers=False):
         self.link = link
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
@@ -71,6 +71,9 @@ class TwoSites:
         self.managers = []
         self.op = self.rem = None
         self.teleop_timeout = 60.0
+        # Unicast discovery of the other site (for a link without multicast): the
+        # nodes get ROS_STATIC_PEERS, the sites' Cyclone monitors the same as peers.
+        self.static_peers = static_peers
 
     def __enter__(self):
         try:
@@ -90,6 +93,14 @@ class TwoSites:
         env = {"PYTHONPATH": os.pathsep.join([str(REPO / "tests"), str(REPO / "launch_scripts")]),
                "CYCLONEDDS_URI": CYCLONE_URI}
         L, d = self.link, self.domain_id
+        peer = {"op": L.address("rem"), "rem": L.address("op")} if self.static_peers else {}
+
+        def node_env(site):
+            env = nodes.node_env(d)
+            if site in peer:
+                env["ROS_STATIC_PEERS"] = peer[site]
+            return env
+
         self.sim_op = self.group.add(Proc(
             "sim_op", L.argv("op", [sys.executable, "-m", "world.sim", "--domain", d,
                                     "--rate", 100, "--record", self.out / "sim_op.jsonl"]),
@@ -104,14 +115,15 @@ class TwoSites:
                 self.out / "operator_model.json", fresh=True, profile=self.profile,
                 heartbeat=True, extra=self.operator_params,
                 params=self.config.get("operator_node"))),
-            self.out / "operator_node.log", env=nodes.node_env(d), cwd=REPO))
+            self.out / "operator_node.log", env=node_env("op"), cwd=REPO))
         self.remote = self.group.add(Proc(
             "remote_node", L.argv("rem", nodes.remote_argv(self.profile, self.remote_params,
                                                            self.config.get("remote_node"))),
-            self.out / "remote_node.log", env=nodes.node_env(d), cwd=REPO))
+            self.out / "remote_node.log", env=node_env("rem"), cwd=REPO))
         self.sim_op.start()
         self.sim_rem.start()
-        m_op, m_rem = start_manager(L.ns_path("op")), start_manager(L.ns_path("rem"))
+        m_op = start_manager(L.ns_path("op"), cyclone_uri(peer.get("op")))
+        m_rem = start_manager(L.ns_path("rem"), cyclone_uri(peer.get("rem")))
         self.managers = [m_op, m_rem]
         self.op = m_op.OpAgent(d)
         self.rem = m_rem.RemAgent(d)

@@ -294,8 +294,14 @@ def check_topic_info():
     assert "Node name: operator_node" in pub, out
     assert "Reliability: RELIABLE" in pub and "Durability: TRANSIENT_LOCAL" in pub, out
     assert re.search(r"History \(Depth\): KEEP_LAST \(1\)", pub), out
-    out = ros2("topic", "info", "-v", "/teleop/heartbeat")
-    assert "Reliability: RELIABLE" in out and "Durability: VOLATILE" in out, out
+    for topic in ("/teleop/heartbeat", "/teleop/command"):
+        out = ros2("topic", "info", "-v", topic)
+        pub, sub = out.split("Subscription count")
+        assert "Node name: operator_node" in pub and "Reliability: RELIABLE" in pub \
+            and "Durability: VOLATILE" in pub, out
+        # the remote reads the freshness streams best-effort (msgs::qos::freshest)
+        remote = sub.split("Node name: remote_node")[1].split("Node name:")[0]
+        assert "Reliability: BEST_EFFORT" in remote, out
     out = ros2("topic", "info", "-v", "/robot/limb/right/joint_command")
     assert "Node name: remote_node" in out and "Reliability: RELIABLE" in out, out
     types = ros2("topic", "list", "-t")

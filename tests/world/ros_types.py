@@ -209,6 +209,18 @@ def latched() -> Qos:
     )
 
 
+def freshest() -> Qos:
+    """A reader of a stream where only the newest sample matters (the remote's
+    heartbeat and teleop-command readers): best-effort, volatile, keep-last 1. Matches
+    reliable and best-effort writers; a lost sample never holds back the next."""
+    return Qos(
+        Policy.Reliability.BestEffort,
+        Policy.Durability.Volatile,
+        Policy.History.KeepLast(1),
+        _XCDR1,
+    )
+
+
 def humble_topic_pub() -> Qos:
     """What `ros2 topic pub` uses on Humble: reliable, transient-local, depth 1."""
     return latched()
