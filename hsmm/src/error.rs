@@ -121,6 +121,9 @@ pub enum LearnError {
     /// Resuming from a model that has no learning statistics.
     #[error("the model carries no learning statistics (state_counts, start_counts, transition_counts, duration_m2, end_counts), so learning cannot resume from it")]
     NoStatistics,
+    /// Two states that cannot be merged ([`crate::OnlineLearner::merge_states`]).
+    #[error("cannot merge: {0}")]
+    BadMerge(String),
     /// Resuming from an invalid model.
     #[error("cannot resume from an invalid model: {0}")]
     InvalidModel(#[from] ModelError),

@@ -122,6 +122,31 @@ pub struct Assignment {
     pub capped: bool,
     /// The sample's kind ([`crate::rest`]; `Motion` without the extension).
     pub kind: StateKind,
+    /// Two states merged after this sample's update ([`RestParams::merge`]);
+    /// `state` is already the index after the merge.
+    pub merged: Option<Merge>,
+}
+
+/// Two states merged into one ([`RestParams::merge`]): the statistics of
+/// `removed` are now in `kept` (`kept < removed`), and every state above
+/// `removed` moved down by one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Merge {
+    /// The state that holds both now.
+    pub kept: usize,
+    /// The state that is gone (its index as it was before the merge).
+    pub removed: usize,
+}
+
+impl Merge {
+    /// Where state `i` (an index of before the merge) is now.
+    pub fn map(&self, i: usize) -> usize {
+        match i.cmp(&self.removed) {
+            std::cmp::Ordering::Less => i,
+            std::cmp::Ordering::Equal => self.kept,
+            std::cmp::Ordering::Greater => i - 1,
+        }
+    }
 }
 
 /// The online learner (Algorithm 1).
@@ -282,12 +307,14 @@ impl OnlineLearner {
     /// Learns from one sample `ξ_t` (steps 1 and 2 of the notes). A sample of the
     /// wrong size or with a non-finite value is refused and changes nothing.
     pub fn observe(&mut self, sample: &[f64]) -> Result<Assignment, LearnError> {
-        let Some(run) = self.demonstration else {
+        if self.demonstration.is_none() {
             return Err(LearnError::NoDemonstration);
-        };
+        }
         self.check_sample(sample)?;
         let assignment = self.assign(sample);
         let q = assignment.state;
+        // A merge in `assign` has already moved the open run to its new index.
+        let run = self.demonstration.flatten();
         // Step 2: the sequence statistics.
         let run = match run {
             None => {
@@ -457,11 +484,13 @@ impl OnlineLearner {
         if let Some((q, d2)) = best {
             if d2.sqrt() <= lambda {
                 self.update_state(q, x);
+                let merged = self.merge_near(q);
                 return Assignment {
-                    state: q,
+                    state: merged.map_or(q, |m| m.map(q)),
                     created: false,
                     capped: false,
                     kind,
+                    merged,
                 };
             }
         }
@@ -471,20 +500,133 @@ impl OnlineLearner {
                 .or_else(|| self.nearest(x, None))
                 .expect("a capped learner has states");
             self.update_state(q, x);
+            let merged = self.merge_near(q);
             return Assignment {
-                state: q,
+                state: merged.map_or(q, |m| m.map(q)),
                 created: false,
                 capped: true,
                 kind,
+                merged,
             };
         }
+        // A new state is farther than λ from every state of its kind: nothing to
+        // merge it with.
         self.create_state(x, kind);
         Assignment {
             state: self.states.len() - 1,
             created: true,
             capped: false,
             kind,
+            merged: None,
         }
+    }
+
+    /// With [`RestParams::merge`]: merges state `q` (just updated) with the
+    /// nearest state of its kind whose mean lies within the kind's threshold and
+    /// that no transition joins to `q` (lowest index on ties).
+    fn merge_near(&mut self, q: usize) -> Option<Merge> {
+        let rest = self.params.rest.filter(|r| r.merge)?;
+        let kind = self.states[q].kind;
+        let lambda = match kind {
+            StateKind::Rest => rest.lambda,
+            StateKind::Start | StateKind::Motion => self.params.lambda,
+        };
+        let mut best: Option<(usize, f64)> = None;
+        for (j, s) in self.states.iter().enumerate() {
+            if j == q
+                || s.kind != kind
+                || self.transition_counts[q][j] != 0
+                || self.transition_counts[j][q] != 0
+            {
+                continue;
+            }
+            let d2 = (&s.mean - &self.states[q].mean).norm_squared();
+            if best.is_none_or(|(_, b)| d2 < b) {
+                best = Some((j, d2));
+            }
+        }
+        let (j, d2) = best?;
+        if d2.sqrt() > lambda {
+            return None;
+        }
+        Some(
+            self.merge_states(q, j)
+                .expect("a same-kind, unjoined pair merges"),
+        )
+    }
+
+    /// Merges states `a` and `b` into one, as if every sample of both had been
+    /// assigned to it: `n = n_a + n_b`, `μ = μ_a + (μ_b − μ_a)·n_b/n`,
+    /// `Σ = (n_a Σ_a + n_b Σ_b)/n + n_a n_b/n² (μ_b − μ_a)(μ_b − μ_a)ᵀ` (both
+    /// carry the same `γI`, so it stays once), start, end and transition counts
+    /// added, and the duration statistics pooled (Chan et al.:
+    /// `m = m_a + m_b`, `μ^D = μ^D_a + δ m_b/m`, `M2 = M2_a + M2_b + δ² m_a m_b/m`,
+    /// `δ = μ^D_b − μ^D_a`). The lower index is kept. The two must differ, be of
+    /// one kind, and no transition may join them (their runs would have been one:
+    /// not recoverable without the samples); otherwise nothing changes. A run open
+    /// in either continues in the merged state.
+    pub fn merge_states(&mut self, a: usize, b: usize) -> Result<Merge, LearnError> {
+        let k = self.states.len();
+        let (kept, removed) = (a.min(b), a.max(b));
+        if a == b || removed >= k {
+            return Err(LearnError::BadMerge(format!(
+                "states {a} and {b} of {k}: need two different existing states"
+            )));
+        }
+        if self.states[a].kind != self.states[b].kind {
+            return Err(LearnError::BadMerge(format!(
+                "state {a} is {}, state {b} is {}",
+                self.states[a].kind.name(),
+                self.states[b].kind.name()
+            )));
+        }
+        if self.transition_counts[a][b] != 0 || self.transition_counts[b][a] != 0 {
+            return Err(LearnError::BadMerge(format!(
+                "a transition joins states {a} and {b}"
+            )));
+        }
+        let gone = self.states.remove(removed);
+        let s = &mut self.states[kept];
+        let (na, nb) = (s.count as f64, gone.count as f64);
+        let n = na + nb;
+        let delta = &gone.mean - &s.mean;
+        let d = delta.len();
+        let w_outer = na * nb / (n * n);
+        for c in 0..d {
+            for r in c..d {
+                let value = (na * s.covariance[(r, c)] + nb * gone.covariance[(r, c)]) / n
+                    + w_outer * delta[r] * delta[c];
+                s.covariance[(r, c)] = value;
+                s.covariance[(c, r)] = value;
+            }
+        }
+        s.mean += delta * (nb / n);
+        s.count += gone.count;
+        s.starts += gone.starts;
+        s.ends += gone.ends;
+        let runs = s.runs + gone.runs;
+        if runs > 0 {
+            let (ma, mb, m) = (s.runs as f64, gone.runs as f64, runs as f64);
+            let dd = gone.duration_mean - s.duration_mean;
+            s.duration_mean += dd * mb / m;
+            s.duration_m2 += gone.duration_m2 + dd * dd * ma * mb / m;
+        }
+        s.runs = runs;
+        let row = self.transition_counts.remove(removed);
+        for (c, v) in self.transition_counts[kept].iter_mut().zip(&row) {
+            *c += v;
+        }
+        for r in &mut self.transition_counts {
+            let v = r.remove(removed);
+            r[kept] += v;
+        }
+        let merge = Merge { kept, removed };
+        if let Some(Some(run)) = &mut self.demonstration {
+            run.state = merge.map(run.state);
+        }
+        self.last_end = self.last_end.map(|e| merge.map(e));
+        self.revision += 1;
+        Ok(merge)
     }
 
     /// `argmin_i ‖ξ − μ_i‖²` over the states of `kind` (all states for `None`),

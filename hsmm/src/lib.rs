@@ -55,7 +55,7 @@ pub use error::{GenerateError, LearnError, LqrError, MapError, ModelError};
 pub use file::FileError;
 pub use forward::{Chain, Emissions, ForwardFilter, Situation};
 pub use generate::{Generator, Start};
-pub use learner::{Assignment, LearnerParams, OnlineLearner};
+pub use learner::{Assignment, LearnerParams, Merge, OnlineLearner};
 pub use lqr::{Gains, LqrSettings, Rollout, Tracker};
 pub use map::LinearMap;
 pub use model::{LearningStatistics, Model, RestStatistics};

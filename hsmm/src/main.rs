@@ -54,7 +54,8 @@ enum Command {
         #[command(flatten)]
         rest: RestArgs,
         /// Also write, as JSON, the states each demonstration was assigned to
-        /// while it was learned: `{"demonstrations": [[states], ...]}`.
+        /// while it was learned: `{"demonstrations": [[states], ...]}` (indices of
+        /// the final model: a merged state counts as the one it went into).
         #[arg(long)]
         trace: Option<PathBuf>,
     },
@@ -188,6 +189,10 @@ struct RestArgs {
     /// Time constant of the speed filter, s.
     #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     rest_time_constant: f64,
+    /// Merge two states of one kind whose means come within the kind's threshold
+    /// and that no transition joins (needs --rest-lambda).
+    #[arg(long, requires = "rest_lambda")]
+    rest_merge: bool,
 }
 
 #[derive(Args)]
@@ -341,12 +346,15 @@ fn run(cli: Cli) -> Result<()> {
                 None => {
                     let mut params = LearnerParams::new(lambda, gamma)?;
                     if let Some(rest_lambda) = rest.rest_lambda {
-                        params = params.with_rest(RestParams::new(
-                            rest_lambda,
-                            rest.rest_enter_speed,
-                            rest.rest_leave_speed,
-                            rest.rest_time_constant,
-                        )?);
+                        params = params.with_rest(
+                            RestParams::new(
+                                rest_lambda,
+                                rest.rest_enter_speed,
+                                rest.rest_leave_speed,
+                                rest.rest_time_constant,
+                            )?
+                            .with_merge(rest.rest_merge),
+                        );
                     }
                     let mut l = OnlineLearner::new(params, file.dimension_names, file.dt)
                         .with_context(|| demos.display().to_string())?;
@@ -362,6 +370,12 @@ fn run(cli: Cli) -> Result<()> {
                     let a = learner.observe(sample).with_context(|| {
                         format!("{}: demonstration {n}, sample {t}", demos.display())
                     })?;
+                    if let Some(m) = a.merged {
+                        // The states visited so far, under the indices after the merge.
+                        for set in visited.iter_mut().chain(std::iter::once(&mut states)) {
+                            *set = set.iter().map(|&i| m.map(i)).collect();
+                        }
+                    }
                     states.insert(a.state);
                 }
                 learner.end_demonstration();

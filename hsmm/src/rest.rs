@@ -22,6 +22,20 @@
 //! `v̂ > leave_speed` and comes to rest when `v̂ < enter_speed` (hysteresis, so a
 //! speed hovering at a threshold does not flicker). Memory: the previous sample
 //! and one number; nothing else is kept.
+//!
+//! **Merging** ([`RestParams::merge`], off unless chosen): DP-means means move as
+//! they learn, so two states of one kind can come to lie within their kind's
+//! threshold of each other; a sample near both then goes to whichever is nearer,
+//! and demonstrations of one goal end up in different states (on the
+//! reach-and-turn skill: the rest at the end of the turn, whose angle varies by
+//! ±0.15 rad, split in two). With merging, after every update the updated state
+//! is merged with the nearest state of its kind whose mean lies within the
+//! threshold, **if no transition joins the two** — then the merged statistics
+//! are exactly those the learner would hold had every sample of both been
+//! assigned to one state (counts, means, covariances, start, end and transition
+//! counts, and the runs, whose set does not change: Chan et al.'s pooled
+//! Welford). Two adjacent states are never merged: their runs would have been
+//! one, which the statistics cannot recover without the samples.
 
 use serde::{Deserialize, Serialize};
 
@@ -63,6 +77,15 @@ pub struct RestParams {
     pub leave_speed: f64,
     /// `τ`, seconds: time constant of the speed filter.
     pub time_constant: f64,
+    /// Merge two states of one kind whose means come within the kind's threshold
+    /// and that no transition joins (see the module documentation). Absent from a
+    /// file: `false`.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub merge: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl RestParams {
@@ -78,9 +101,16 @@ impl RestParams {
             enter_speed,
             leave_speed,
             time_constant,
+            merge: false,
         };
         params.check()?;
         Ok(params)
+    }
+
+    /// With or without merging ([`RestParams::merge`]).
+    pub fn with_merge(mut self, merge: bool) -> Self {
+        self.merge = merge;
+        self
     }
 
     /// The checks of [`RestParams::new`], for values read from a file.
