@@ -26,9 +26,9 @@
 //! **Merging** ([`RestParams::merge`], off unless chosen): DP-means means move as
 //! they learn, so two states of one kind can come to lie within their kind's
 //! threshold of each other; a sample near both then goes to whichever is nearer,
-//! and demonstrations of one goal end up in different states (on the
-//! reach-and-turn skill: the rest at the end of the turn, whose angle varies by
-//! ±0.15 rad, split in two). With merging, after every update the updated state
+//! and demonstrations of one goal end up in different states (README, "Compact
+//! models": on the reach-and-turn skill, merging leaves 3–6 motion and 0–4 rest
+//! states fewer, of 23–30). With merging, after every update the updated state
 //! is merged with the nearest state of its kind whose mean lies within the
 //! threshold, **if no transition joins the two** — then the merged statistics
 //! are exactly those the learner would hold had every sample of both been
