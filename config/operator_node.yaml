@@ -28,6 +28,10 @@ operator_node:
       enter_speed: 0.03     # rad/s: comes to rest below this ...
       leave_speed: 0.06     # ... leaves rest above this (hysteresis)
       time_constant: 0.05   # s: low-pass filter of the speed
+      # Merge two states of one kind whose means come within their threshold
+      # (lambda, rest.lambda) and that no transition joins; exact (as if their
+      # samples had gone to one state). README: "Compact models".
+      merge: true
     # Cap on the number of states (the remote refuses larger models); at the cap a
     # sample joins its nearest state, with a warning.
     max_states: 512

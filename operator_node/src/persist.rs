@@ -94,8 +94,8 @@ pub fn check_compatible(model: &Model, settings: &Settings) -> Result<(), String
         let show = |r: Option<hsmm::RestParams>| match r {
             None => "off".to_string(),
             Some(r) => format!(
-                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}",
-                r.lambda, r.enter_speed, r.leave_speed, r.time_constant
+                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}, merge {}",
+                r.lambda, r.enter_speed, r.leave_speed, r.time_constant, r.merge
             ),
         };
         return Err(format!(

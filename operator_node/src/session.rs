@@ -195,6 +195,8 @@ struct Learning {
     discarded: u64,
     /// The state-cap warning was shown in this demonstration (once each).
     cap_warned: bool,
+    /// Merges of states the session has not applied to its goal and names yet.
+    merges: Vec<hsmm::Merge>,
 }
 
 impl Learning {
@@ -218,6 +220,9 @@ impl Learning {
                         "the model has reached max_states: new samples join their nearest state \
                          instead of opening a new one (raise max_states, or check the input)"
                     );
+                }
+                if let Some(m) = a.merged {
+                    self.merges.push(m);
                 }
                 run.first_ns.get_or_insert(t);
                 run.samples += 1;
@@ -305,6 +310,9 @@ pub struct OperatorSession {
     /// A name declared before its goal exists: it names the end state of the next
     /// demonstration.
     pending_name: Option<String>,
+    /// States were merged since the last publication: state indices of the
+    /// published model are stale.
+    merged_unpublished: bool,
     // Scratch for picking.
     positions: Vec<f64>,
     velocities: Vec<f64>,
@@ -347,6 +355,7 @@ impl OperatorSession {
                 learned_samples: 0,
                 discarded: 0,
                 cap_warned: false,
+                merges: Vec::new(),
             },
             picker: JointPicker::new(settings.joints.clone()),
             resampler: Resampler::new(settings.dt_ns, d),
@@ -373,6 +382,7 @@ impl OperatorSession {
             goal: None,
             goal_names,
             pending_name: None,
+            merged_unpublished: false,
             positions: Vec::with_capacity(d),
             velocities: Vec::with_capacity(d),
             settings,
@@ -428,6 +438,9 @@ impl OperatorSession {
     /// The operator's intent for its heartbeat: the declared goal, for the
     /// revision published last (the newest the remote can hold), probability 1.
     pub fn intent(&self) -> Option<msgs::Intent> {
+        if self.merged_unpublished {
+            return None;
+        }
         Some(msgs::Intent {
             revision: self.published_revision?,
             state: u32::try_from(self.goal?).ok()?,
@@ -731,6 +744,7 @@ impl OperatorSession {
             if let Some(model) = self.model() {
                 self.publish_due = false;
                 self.published_revision = Some(revision);
+                self.merged_unpublished = false;
                 self.last_publish_at = Some(now);
                 self.stats.publications += 1;
                 return Some(Output::PublishModel(Box::new(model)));
@@ -810,8 +824,30 @@ impl OperatorSession {
         })
     }
 
+    /// States the learner merged: the declared goal and the goal names follow
+    /// them to their new indices (a merged-away name goes to the state it went
+    /// into, unless that one has a name). Until the next publication the remote
+    /// holds the old indices, so the heartbeat carries no intent meanwhile.
+    fn apply_merges(&mut self) {
+        for m in std::mem::take(&mut self.learning.merges) {
+            if m.removed < self.goal_names.len() {
+                let gone = self.goal_names.remove(m.removed);
+                let kept = &mut self.goal_names[m.kept];
+                if kept.is_empty() {
+                    *kept = gone;
+                } else if !gone.is_empty() && *kept != gone {
+                    warn!(kept = m.kept, name = %kept, dropped = %gone, "two named goals merged: keeping the first name");
+                }
+            }
+            self.goal = self.goal.map(|g| m.map(g));
+            self.merged_unpublished = true;
+            debug!(kept = m.kept, removed = m.removed, "states merged");
+        }
+    }
+
     /// Logs the demonstrations that ended and schedules saving and publishing.
     fn after_learning(&mut self) {
+        self.apply_merges();
         if !self.learning.ended.is_empty() {
             self.name_ended_demonstration();
         }

@@ -42,6 +42,10 @@ pub struct Config {
     /// Time constant of the speed filter (s).
     #[serde(rename = "rest.time_constant")]
     pub rest_time_constant: f64,
+    /// Merge two states of one kind whose means come within their threshold and
+    /// that no transition joins (`hsmm::RestParams::merge`).
+    #[serde(rename = "rest.merge")]
+    pub rest_merge: bool,
     /// Cap on the number of states; at the cap a sample goes to its nearest state
     /// (with a warning) instead of opening a new one.
     pub max_states: i64,
@@ -126,6 +130,7 @@ impl Default for Config {
             rest_enter_speed: 0.03,
             rest_leave_speed: 0.06,
             rest_time_constant: 0.05,
+            rest_merge: true,
             max_states: 512,
             model_file: "~/.ros/operator_node/model.json".into(),
             fresh: false,
@@ -500,7 +505,7 @@ impl Config {
                 ),
             )
         })?;
-        Ok(learner.with_rest(rest))
+        Ok(learner.with_rest(rest.with_merge(self.rest_merge)))
     }
 
     /// The topic names, for remapping before validation.

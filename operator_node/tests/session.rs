@@ -587,3 +587,97 @@ fn a_goal_name_names_the_next_demonstrations_end() {
     );
     assert_eq!(again.session.intent(), None);
 }
+
+/// A trajectory at 100 Hz: rest at `from` 0.5 s, a minimum-jerk reach to `to` in
+/// 1.5 s, rest there `rest` seconds.
+fn reach_trajectory(from: &[f64], to: &[f64], rest: f64, sec: i32) -> msgs::JointTrajectory {
+    let n_move = 150;
+    let n_rest = (rest * 100.0) as usize;
+    let mut points: Vec<Vec<f64>> = vec![from.to_vec(); 50];
+    for k in 1..=n_move {
+        let x = k as f64 / n_move as f64;
+        let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+        points.push(from.iter().zip(to).map(|(f, t)| f + s * (t - f)).collect());
+    }
+    points.extend(std::iter::repeat_n(to.to_vec(), n_rest));
+    msgs::JointTrajectory {
+        header: msgs::Header {
+            stamp: Time { sec, nanosec: 0 },
+            frame_id: String::new(),
+        },
+        joint_names: joints(),
+        points: points
+            .into_iter()
+            .enumerate()
+            .map(|(i, positions)| msgs::JointTrajectoryPoint {
+                positions,
+                time_from_start: msgs::Duration::from_nanos(i as i64 * 10_000_000),
+                ..Default::default()
+            })
+            .collect(),
+    }
+}
+
+/// Online merging (`rest.merge`, on by default) moves states to new indices:
+/// the declared goal and its name follow the state they went into, and the
+/// heartbeat carries no intent while the published model still has the old
+/// indices.
+#[test]
+fn a_named_goal_follows_a_merge() {
+    let mut d = Driver::new(settings(|c| c.segmentation_enabled = false));
+    let a = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0];
+    let at = |dx: f64| -> Vec<f64> {
+        let mut e = a.to_vec();
+        e[0] += 0.5 + dx;
+        e
+    };
+    // Two rests 0.2 rad apart (> rest.lambda 0.14): two end states; the second named B.
+    for (n, (dx, rest)) in [(0.0, 1.0), (0.2, 1.0)].into_iter().enumerate() {
+        if n == 1 {
+            d.session.handle_goal_name("B").unwrap();
+        }
+        let now = d.now + SEC;
+        d.advance_to(now);
+        let msg = reach_trajectory(&a, &at(dx), rest, 1_765_000_000 + n as i32);
+        d.session.handle_trajectory(d.now, &msg).unwrap();
+        d.drain();
+    }
+    let before = d.session.model().unwrap();
+    let b = before.goal_states_named("B");
+    assert_eq!(b.len(), 1, "{:?}", before.goal_names);
+    assert_eq!(before.end_states().len(), 2, "{:?}", before.end_states());
+    assert_eq!(d.session.intent().map(|i| i.state as usize), Some(b[0]));
+    // A long rest between them, nearer B's: it joins B's rest state and pulls its
+    // mean within rest.lambda of the first; the two merge into the lower index.
+    let now = d.now + SEC;
+    d.advance_to(now);
+    let msg = reach_trajectory(&a, &at(0.12), 4.0, 1_765_000_010);
+    d.session.handle_trajectory(d.now, &msg).unwrap();
+    assert_eq!(d.session.intent(), None, "published indices are stale");
+    d.drain();
+    let after = d.publications().last().unwrap().1.clone();
+    let ends = after.end_states();
+    assert_eq!(ends.len(), 1, "{ends:?}");
+    assert_eq!(after.goal_states_named("B"), ends, "{:?}", after.goal_names);
+    let intent = d.session.intent().unwrap();
+    assert_eq!(intent.state as usize, ends[0]);
+    assert_eq!(intent.revision, after.revision);
+    let stats = after.statistics.as_ref().unwrap();
+    assert_eq!(stats.end_counts[ends[0]], 3);
+    // Without merging the three rests stay two end states.
+    let mut plain = Driver::new(settings(|c| {
+        c.segmentation_enabled = false;
+        c.rest_merge = false;
+    }));
+    for (n, (dx, rest)) in [(0.0, 1.0), (0.2, 1.0), (0.12, 4.0)]
+        .into_iter()
+        .enumerate()
+    {
+        let now = plain.now + SEC;
+        plain.advance_to(now);
+        let msg = reach_trajectory(&a, &at(dx), rest, 1_765_000_000 + n as i32);
+        plain.session.handle_trajectory(plain.now, &msg).unwrap();
+        plain.drain();
+    }
+    assert_eq!(plain.session.model().unwrap().end_states().len(), 2);
+}

@@ -45,6 +45,8 @@ def learner_args():
                  "--rest-enter-speed", str(rest["enter_speed"]),
                  "--rest-leave-speed", str(rest["leave_speed"]),
                  "--rest-time-constant", str(rest["time_constant"])]
+        if rest.get("merge", False):
+            args.append("--rest-merge")
     return args
 
 
