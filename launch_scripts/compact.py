@@ -77,12 +77,16 @@ def operator_defaults():
                  "--rest-enter-speed", str(rest["enter_speed"]),
                  "--rest-leave-speed", str(rest["leave_speed"]),
                  "--rest-time-constant", str(rest["time_constant"])]
+        if rest.get("merge") == "true":
+            args.append("--rest-merge")
     return args
 
 
 CONFIGS = {
     "Algorithm 1, lambda 0.04 (old default)": ["--lambda", "0.04", "--gamma", "1e-4"],
-    "operator defaults (rest-aware)": operator_defaults(),
+    "rest-aware without merging (previous default)":
+        [a for a in operator_defaults() if a != "--rest-merge"],
+    "operator defaults (rest-aware, merging)": operator_defaults(),
 }
 
 
@@ -195,7 +199,8 @@ def parse_seeds(text):
 
 
 def growth_figure(path, growth):
-    c = Canvas(860, 360, "Model size against the number of demonstrations (hot-stab, seed 1)")
+    c = Canvas(860, 345 + 17 * len(growth),
+               "Model size against the number of demonstrations (hot-stab, seed 1)")
     counts = sorted({n for rows in growth.values() for n, _, _ in rows})
     for panel, (key, label, scale) in enumerate([(1, "states K", 1), (2, "message (KiB)", 1024)]):
         top = max(v[key] / scale for rows in growth.values() for v in rows)
@@ -235,6 +240,9 @@ def main(argv=None):
     parser.add_argument("--out", default=str(REPO / "out" / "compact"))
     parser.add_argument("--hsmm", default=str(REPO / "target" / "release" / "hsmm"))
     parser.add_argument("--no-growth", action="store_true")
+    parser.add_argument("--skip-old", action="store_true",
+                        help="leave Algorithm 1 at lambda 0.04 out of the table (the slowest "
+                             "part; the growth figure keeps it)")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -245,6 +253,8 @@ def main(argv=None):
         for skill, (gen, per_goal, per_goal_many) in SKILLS.items():
             report["skills"][skill] = {}
             for name, config in CONFIGS.items():
+                if args.skip_old and name.startswith("Algorithm 1"):
+                    continue
                 rows = [measure(args.hsmm, gen, per_goal, s, config, work) for s in seeds]
                 many = [measure(args.hsmm, gen, per_goal_many, s, config, work)
                         for s in seeds[:3]]

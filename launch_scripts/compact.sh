@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# What the operator's model generalises, on two skills, old and current defaults:
+# What the operator's model generalises, on two skills: Algorithm 1 at the old
+# default, the rest-aware learner without merging (the previous default) and the
+# operator's defaults (config/operator_node.yaml: rest-aware, merging):
 # K, start states, goals, sharing between demonstrations of one goal, duration
 # spread, end-state and reproduction precision, message size, growth with the number
 # of demonstrations. No DDS (the learner is the node's own code, through `hsmm`).
 # Report: out/compact/report.md, report.json, growth.svg.
 #
-#   launch_scripts/compact.sh [--seeds 1-10] [--out DIR] [--no-growth]
+#   launch_scripts/compact.sh [--seeds 1-10] [--out DIR] [--no-growth] [--skip-old]
+# (--skip-old: Algorithm 1 only in the growth figure, not the table: the slow part.)
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"

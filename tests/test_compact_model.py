@@ -13,7 +13,11 @@ generator, seeds 1-10:
 * states visited by several demonstrations have a duration spread;
 * 60 demonstrations -> K <= 24 and the model message <= 16 KiB;
 * the second skill (reach-and-turn, four goals), same defaults: one start state,
-  four goals, precision within 1 cm.
+  four goals, precision within 1 cm, K <= 24; at 60 demonstrations K <= 24 and
+  the message <= 16 KiB too (with online merging, `rest.merge`: without it 30+
+  states and 17-21 KiB);
+* merging is what makes the second skill compact: without it, more states and
+  less sharing on the same demonstrations.
 
 No DDS here: the learner is the one the node runs; the node itself is checked by
 launch_scripts/evaluate.sh.
@@ -77,7 +81,30 @@ def test_the_old_default_memorises(work):
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_second_skill_with_the_same_defaults(seed, work):
     r = compact.measure(HSMM, reachturn, 3, seed, DEFAULTS, work)
+    assert r["K"] <= 24, r
     assert r["start_states"] == 1, r
     assert r["end_states"] >= 4, r
     assert max(r["end_state_error_cm"].values()) <= 1.0, r
     assert max(r["reproduction_error_cm"].values()) <= 1.0, r
+
+
+def test_the_second_skill_stays_small_at_sixty(work):
+    r = compact.measure(HSMM, reachturn, 15, 1, DEFAULTS, work)
+    assert r["demonstrations"] == 60
+    assert r["K"] <= 24, r
+    assert r["message_bytes"] <= 16 * 1024, r
+    assert max(r["reproduction_error_cm"].values()) <= 1.0, r
+
+
+def test_merging_compacts_the_second_skill(work):
+    """The defaults merge (`rest.merge`); the same learner without merging keeps
+    more states and shares less, on the same demonstrations."""
+    assert "--rest-merge" in DEFAULTS
+    without = [a for a in DEFAULTS if a != "--rest-merge"]
+    on = [compact.measure(HSMM, reachturn, 3, s, DEFAULTS, work, reproduce=False)
+          for s in (2, 3)]
+    off = [compact.measure(HSMM, reachturn, 3, s, without, work, reproduce=False)
+           for s in (2, 3)]
+    for a, b in zip(on, off):
+        assert a["K"] < b["K"] and a["jaccard_mean"] > b["jaccard_mean"], (a, b)
+        assert a["message_bytes"] < b["message_bytes"], (a, b)
