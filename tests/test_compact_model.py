@@ -9,11 +9,15 @@ generator, seeds 1-10:
   the middle of a new demonstration finishing within 1 cm;
 * the two demonstrations of each receptacle share their states (Jaccard of the
   state sets they were assigned to while learning: >= 0.75 for every pair, >= 0.9 on
-  average; see the README, "Compact models", for why not 0.8 everywhere);
+  average; see the README, "Compact models", for why not 0.8 everywhere). The
+  per-pair 0.75 is a regression guard on these ten seeds, not a general property:
+  on seeds 11-30 a pair goes as low as 0.40 (the mean stays >= 0.9);
 * states visited by several demonstrations have a duration spread;
 * 60 demonstrations -> K <= 24 and the model message <= 16 KiB;
 * the second skill (reach-and-turn, four goals), same defaults: one start state,
-  four goals, precision within 1 cm, K <= 24; at 60 demonstrations K <= 24 and
+  four goals, precision within 1 cm, K <= 24 (seeds 1-3; on seeds 11-30 K
+  reaches 25, so this too guards against regressions only); at 60 demonstrations
+  K <= 24 and
   the message <= 16 KiB too (with online merging, `rest.merge`: without it 30+
   states and 17-21 KiB);
 * merging is what makes the second skill compact: without it, more states and
