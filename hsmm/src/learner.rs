@@ -214,6 +214,15 @@ impl OnlineLearner {
         })
     }
 
+    /// Turns online merging on or off from now on (rest-aware learning only; no
+    /// effect without it). Merging keeps the model exactly what the samples so far
+    /// give, so a model learned without it can go on with it and vice versa.
+    pub fn set_merge(&mut self, merge: bool) {
+        if let Some(rest) = self.params.rest.as_mut() {
+            rest.merge = merge;
+        }
+    }
+
     /// Continues learning from a saved model (its `λ`, `γ`, rest parameters, `dt`,
     /// revision and id). The model must be valid and carry its learning statistics.
     pub fn from_model(model: &Model) -> Result<Self, LearnError> {

@@ -90,7 +90,11 @@ pub fn check_compatible(model: &Model, settings: &Settings) -> Result<(), String
         .as_ref()
         .and_then(|s| s.rest.as_ref())
         .map(|r| r.params);
-    if learned != settings.learner.rest() {
+    // Merging can be switched on or off on a resumed model (the session applies the
+    // parameter); the rest of rest-aware learning must be the same.
+    let without_merge =
+        |r: Option<hsmm::RestParams>| r.map(|r| hsmm::RestParams { merge: false, ..r });
+    if without_merge(learned) != without_merge(settings.learner.rest()) {
         let show = |r: Option<hsmm::RestParams>| match r {
             None => "off".to_string(),
             Some(r) => format!(
@@ -507,6 +511,32 @@ mod tests {
             load(&path, &s),
             Err(LoadError::Incompatible { .. })
         ));
+    }
+
+    #[test]
+    fn a_model_learned_without_merging_resumes_with_it_and_other_rest_values_do_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.json");
+        let s = Settings::default();
+        let rest = s
+            .learner
+            .rest()
+            .expect("rest-aware learning is the default");
+        assert!(rest.merge, "merging is the default");
+        let mut unmerged = s.clone();
+        unmerged.learner = s.learner.with_rest(hsmm::RestParams {
+            merge: false,
+            ..rest
+        });
+        save_atomic(&path, &model(&unmerged).to_json()).unwrap();
+        assert!(load(&path, &s).unwrap().is_some());
+        let mut other = s.clone();
+        other.learner = s.learner.with_rest(hsmm::RestParams {
+            lambda: rest.lambda * 2.0,
+            ..rest
+        });
+        let e = load(&path, &other).unwrap_err();
+        assert!(e.to_string().contains("rest"), "{e}");
     }
 
     #[test]

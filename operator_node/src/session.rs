@@ -334,10 +334,13 @@ impl OperatorSession {
                 l.set_model_id(model_id);
                 (l, None)
             }
-            Start::Resume(model) => (
-                OnlineLearner::from_model_capped(&model, settings.learner.max_states())?,
-                Some(model.revision),
-            ),
+            Start::Resume(model) => {
+                let mut l =
+                    OnlineLearner::from_model_capped(&model, settings.learner.max_states())?;
+                // `rest.merge` applies to a resumed model too (persist::check_compatible).
+                l.set_merge(settings.learner.rest().is_some_and(|r| r.merge));
+                (l, Some(model.revision))
+            }
         };
         let goal_names = match &start_names {
             Some(names) => names.clone(),
