@@ -11,10 +11,15 @@ venv="$repo/.venv"
 req="$here/requirements.txt"
 stamp="$venv/.requirements.sha256"
 
-# System tools used by isolated.sh.
+# System tools used by isolated.sh; OpenSSL (headers, pkg-config) for the nodes'
+# `security` feature (DDS Security, on by default) and the CLI for
+# launch_scripts/keystore.sh.
 missing=()
 command -v ip >/dev/null 2>&1 || missing+=(iproute2)
 command -v unshare >/dev/null 2>&1 || missing+=(util-linux)
+command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
+command -v openssl >/dev/null 2>&1 || missing+=(openssl)
+{ command -v pkg-config >/dev/null 2>&1 && pkg-config --exists openssl; } || missing+=(libssl-dev)
 if [ "${#missing[@]}" -gt 0 ]; then
     echo "setup_world: installing ${missing[*]}" >&2
     apt-get update -q

@@ -64,7 +64,15 @@ pub fn domain_id_from_env() -> Result<u16, DomainIdError> {
 /// ([`crate::type_hash`]): the participant is made here, told the hashes, then
 /// given to ros2-client (`ContextOptions` without security makes the same one).
 pub fn context_for_domain(domain_id: u16) -> ros2_client::CreateResult<Context> {
-    let participant = DomainParticipant::new(domain_id)?;
+    context_for_participant(DomainParticipant::new(domain_id)?)
+}
+
+/// A ros2-client `Context` on a participant made elsewhere (e.g. with DDS
+/// Security), its endpoints announcing their type hashes as in
+/// [`context_for_domain`].
+pub fn context_for_participant(
+    participant: DomainParticipant,
+) -> ros2_client::CreateResult<Context> {
     crate::type_hash::announce_type_hashes(&participant).map_err(|e| {
         ros2_client::CreateError::Internal {
             reason: e.to_string(),

@@ -92,6 +92,7 @@ fn run() -> Result<()> {
         return Ok(());
     }
     let domain_id = rosnode::domain_id_from_env()?;
+    let security = rosnode::security::from_env(ros.enclave.as_deref())?;
     let home = std::env::var_os("HOME").map(PathBuf::from);
     let path = settings.model_path(home.as_deref());
     match persist::remove_stale_temps(&path) {
@@ -107,7 +108,7 @@ fn run() -> Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    let context = msgs::context_for_domain(domain_id)
+    let context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
     // Parameter services of our own (rosnode::services): ros2-client's speak a

@@ -82,10 +82,11 @@ fn run() -> Result<()> {
         return Ok(());
     }
     let domain_id = rosnode::domain_id_from_env()?;
+    let security = rosnode::security::from_env(ros.enclave.as_deref())?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    let context = msgs::context_for_domain(domain_id)
+    let context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
     // Parameter services of our own (rosnode::services): ros2-client's speak a
@@ -99,7 +100,7 @@ fn run() -> Result<()> {
     // The model topic on a DDS participant of its own: a participant receives on
     // one event-loop thread, and reassembling a multi-megabyte model message
     // there must not hold up the heartbeat.
-    let model_context = msgs::context_for_domain(domain_id)
+    let model_context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let mut model_node = model_context.new_node(
         NodeName::new(&namespace, &format!("{node_name}_models"))?,

@@ -3,7 +3,8 @@
 //! Everything between `--ros-args` and `--` (or the end) is ROS's; there may be
 //! several such sections. Understood: `-p`/`--param name:=value`,
 //! `-r`/`--remap from:=to` (with `__node:=` and `__ns:=`), `--params-file FILE`,
-//! `--log-level [logger:=]LEVEL`; flags that only matter to `rcl`
+//! `--log-level [logger:=]LEVEL`, `-e`/`--enclave /PATH` (DDS Security,
+//! [`crate::security`]); flags that only matter to `rcl`
 //! (`--enable-rosout-logs`, `--disable-stdout-logs`, …) are accepted and ignored.
 
 use std::path::PathBuf;
@@ -26,6 +27,8 @@ pub struct RosArgs {
     pub namespace: Option<String>,
     /// `--log-level LEVEL`.
     pub log_level: Option<String>,
+    /// `-e`/`--enclave /path`: the DDS Security enclave (the last one given).
+    pub enclave: Option<String>,
 }
 
 /// A malformed ROS 2 argument.
@@ -53,7 +56,7 @@ const IGNORED_FLAGS: &[&str] = &[
 ];
 
 /// Options of `rcl` that take a value and change nothing here.
-const IGNORED_WITH_VALUE: &[&str] = &["-e", "--enclave", "--log-file-name"];
+const IGNORED_WITH_VALUE: &[&str] = &["--log-file-name"];
 
 /// Splits the process arguments into the node's own (for clap; the program name
 /// first) and the ROS 2 ones.
@@ -97,6 +100,7 @@ pub fn split_args(
                     let level = v.rsplit(":=").next().unwrap_or(&v).to_string();
                     ros.log_level = Some(level);
                 }
+                "-e" | "--enclave" => ros.enclave = Some(value(&arg)?),
                 a if IGNORED_FLAGS.contains(&a) => {}
                 a if IGNORED_WITH_VALUE.contains(&a) => {
                     value(a)?;
@@ -144,7 +148,8 @@ mod tests {
     fn separates_ros_arguments_from_the_nodes() {
         let (own, ros) = split(
             "node --fresh --ros-args -p lambda:=0.1 --param joint_names:=[a,b] -r /hsmm/model:=/m \
-             -r __node:=op --params-file c.yaml --log-level debug --disable-rosout-logs -- --rate 5",
+             -r __node:=op --params-file c.yaml --log-level debug --disable-rosout-logs -e /a \
+             --enclave /lab/op -- --rate 5",
         )
         .unwrap();
         assert_eq!(own, ["node", "--fresh", "--rate", "5"]);
@@ -161,6 +166,7 @@ mod tests {
         assert_eq!(ros.remap("/other"), "/other");
         assert_eq!(ros.node_name.as_deref(), Some("op"));
         assert_eq!(ros.log_level.as_deref(), Some("debug"));
+        assert_eq!(ros.enclave.as_deref(), Some("/lab/op"));
     }
 
     #[test]
@@ -176,6 +182,10 @@ mod tests {
         assert_eq!(
             split("n --ros-args --bogus").unwrap_err(),
             ArgsError::Unknown("--bogus".into())
+        );
+        assert_eq!(
+            split("n --ros-args --enclave").unwrap_err(),
+            ArgsError::MissingValue("--enclave".into())
         );
     }
 }

@@ -17,6 +17,9 @@
 //!   topic, non-blocking reliable writers.
 //! - [`logging`]: `tracing` to standard error and to `/rosout`, `--log-level`,
 //!   the DDS stack kept quiet.
+//! - [`security`]: DDS Security as `rcl` switches it on (`ROS_SECURITY_ENABLE`,
+//!   `_STRATEGY`, `_KEYSTORE`, `_ENCLAVE_OVERRIDE`, `--enclave`), and the DDS
+//!   participant for it.
 //! - [`shutdown_signal`], [`init_tracing`]: the rest of a node's start-up;
 //!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
 //!   in one place.
@@ -25,6 +28,7 @@ pub mod args;
 pub mod logging;
 pub mod param_table;
 pub mod params;
+pub mod security;
 pub mod services;
 pub mod text;
 pub mod topics;
