@@ -830,6 +830,74 @@ def check_launch_sim_needs_venv(work):
 # --------------------------------------------------------------------- main
 
 
+def check_security(work):
+    """DDS Security: the nodes secured with a keystore of launch_scripts/keystore.sh
+    (enclaves of their own); a secured rclpy arm of the same keystore feeds the
+    operator and hears its heartbeat; a secured `ros2 topic echo` (its own enclave)
+    gets `/remote/status` with the operator's model; an unsecured one hears nothing.
+    Returns the status, for check_security_teleop."""
+    ks = Path(work) / f"keystore-{time.monotonic_ns()}"
+    keystore = REPO / "launch_scripts" / "keystore.sh"
+    subprocess.run([str(keystore), "create", str(ks)], check=True, capture_output=True)
+    for enclave in ("/hsmm/operator_node", "/hsmm/remote_node", "/hsmm/arm", "/hsmm/cli"):
+        subprocess.run([str(keystore), "enclave", str(ks), enclave], check=True,
+                       capture_output=True)
+    from world import hotstab
+    sec_work = Path(work) / f"secured-{time.monotonic_ns()}"
+    sec_work.mkdir()
+    model = hsmm_learn([d.q for d in hotstab.generate(seed=5, per_receptacle=1)], sec_work)
+    model["model_id"] = "secured"
+    (sec_work / "model.json").write_text(json.dumps(model))
+    sec = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
+           "ROS_SECURITY_KEYSTORE": str(ks)}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROS_SECURITY")}
+    op = Proc("operator_node", [BIN / "operator_node", "--model-file", sec_work / "model.json",
+                                "--ros-args", "--enclave", "/hsmm/operator_node"], sec_work, sec)
+    rm = Proc("remote_node", [BIN / "remote_node", "--ros-args", "--enclave",
+                              "/hsmm/remote_node"], sec_work, sec)
+    arm = subprocess.Popen([sys.executable, str(HERE / "secure_peer.py"), "--seconds", "16",
+                            "--ros-args", "--enclave", "/hsmm/arm"], env=dict(env, **sec),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(4.0)
+        t = time.monotonic()
+        echo = ["ros2", "topic", "echo", "--once", "/remote/status", "hsmm_msgs/msg/RemoteStatus"]
+        secured = subprocess.run(echo, capture_output=True, text=True, timeout=30, env=dict(
+            env, **sec, ROS_SECURITY_ENCLAVE_OVERRIDE="/hsmm/cli"))
+        echo_s = time.monotonic() - t
+        status = next(yaml.safe_load_all(secured.stdout))
+        try:
+            plain = subprocess.run(echo, capture_output=True, text=True, timeout=8, env=env)
+            heard_unsecured = plain.stdout.strip()
+        except subprocess.TimeoutExpired as e:
+            heard_unsecured = (e.stdout or b"").strip() if isinstance(e.stdout, bytes) else \
+                (e.stdout or "").strip()
+        arm_out, arm_err = arm.communicate(timeout=60)
+    finally:
+        if arm.poll() is None:
+            arm.kill()
+        rm.stop()
+        op.stop()
+    peer = json.loads(arm_out.strip().splitlines()[-1])
+    print(f"     security: status via secured echo after {echo_s:.1f} s; arm heard "
+          f"{peer['heartbeats']} heartbeats, first after {peer['first_heartbeat_s']} s",
+          flush=True)
+    assert status["model_id"] == "secured", status
+    assert status["revision"] == model["revision"], status
+    assert peer["heartbeats"] > 50 and peer["frame_id"].endswith(";secured"), (peer, arm_err[-500:])
+    assert not heard_unsecured, f"an unsecured ros2 topic echo heard: {heard_unsecured[:200]}"
+    stopped = rm.lines("stopped")[-1]
+    assert int(stopped["models_accepted"]) == 1 and int(stopped["commands"]) > 0, stopped
+    return status
+
+
+def check_security_teleop(status):
+    """The secured operator's heartbeat reaches the secured remote: teleop (a known
+    failure: RustDDS to RustDDS, its DATA submessages do not decrypt; see README)."""
+    assert status is not None, "no status (the security check failed)"
+    assert status["mode"] == 1, f"remote mode {status['mode']} (1 = teleop): {status}"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--colcon-rc", type=int, default=0)
@@ -895,6 +963,10 @@ def main():
         tier.check("ros2 launch hsmm_teleop.launch.py (Ctrl-C)", check_launch, work)
         tier.check("ros2 launch with_sim:=true without the venv says so",
                    check_launch_sim_needs_venv, work)
+        status = tier.check("DDS Security: secured rclpy and ros2 CLI of the keystore, "
+                            "unsecured not heard", check_security, work)
+        tier.check("DDS Security: secured operator -> secured remote heartbeat (teleop)",
+                   check_security_teleop, status if isinstance(status, dict) else None)
     finally:
         peer.close()
     ok = tier.summary(time.monotonic() - t0)
