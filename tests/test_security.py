@@ -352,7 +352,7 @@ def test_a_secured_rclpy_arm_teleoperates_and_another_ca_is_not_heard(
     assert o["joint_states"] > 100 and ours["heartbeats"] > 50, (result, arm_err[-2000:])
     assert ours["frame_id"].endswith(MODEL_ID), result
     # The remote's commands (the arm's joint states reaching it) are reported, not
-    # asserted: they were 0 in one of five runs (README, Security).
+    # asserted: they were 0 in two of six runs (README, Security).
     assert c["models_accepted"] == 1, result
     # Theirs (a valid certificate of another CA): nothing either way.
     assert theirs["foreign_heartbeats_sent"] == FOREIGN and theirs["heartbeats"] == 0, result
