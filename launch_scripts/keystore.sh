@@ -19,8 +19,13 @@
 #
 # Keys are ECDSA P-256 in PKCS#8 PEM (RustDDS reads no other form), signatures SHA-256 (what SROS2 makes, and what both RustDDS and
 # Cyclone DDS accept). The governance: no unauthenticated participants, join access
-# control on, discovery and liveliness encrypted, RTPS messages signed, topic data
-# and metadata encrypted, read and write access control on every topic.
+# control on, discovery and liveliness encrypted, RTPS messages signed, every
+# topic's submessages encrypted (metadata_protection_kind ENCRYPT: the whole DATA
+# submessage, payload included, is encrypted on the wire), read and write access
+# control on every topic. The second, payload-level encryption
+# (data_protection_kind, ENCRYPT in SROS2's governance) is NONE by default: with it,
+# RustDDS to RustDDS (operator to remote) does not decrypt (README, Security);
+# KEYSTORE_DATA_PROTECTION=ENCRYPT makes SROS2's.
 set -euo pipefail
 
 usage() {
@@ -36,6 +41,7 @@ days=3650
 now=$(date -u +%Y-%m-%dT%H:%M:%S)
 until=$(date -u -d "+$days days" +%Y-%m-%dT%H:%M:%S)
 read -r dmin dmax <<<"${KEYSTORE_DOMAINS:-0 230}"
+data_protection="${KEYSTORE_DATA_PROTECTION:-NONE}"
 
 # S/MIME signature (text, detached) of $1 into $2 with the permissions CA.
 sign() {
@@ -81,7 +87,7 @@ create() {
           <enable_read_access_control>true</enable_read_access_control>
           <enable_write_access_control>true</enable_write_access_control>
           <metadata_protection_kind>ENCRYPT</metadata_protection_kind>
-          <data_protection_kind>ENCRYPT</data_protection_kind>
+          <data_protection_kind>$data_protection</data_protection_kind>
         </topic_rule>
       </topic_access_rules>
     </domain_rule>

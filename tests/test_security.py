@@ -16,9 +16,10 @@ The nodes secured with an SROS2-layout keystore made by `launch_scripts/keystore
   own enclave) feeds the secured operator, whose heartbeat reaches it; a secured
   rclpy peer whose certificate comes from
   another CA sends 100 heartbeats that the remote never hears.
-- Known failure (xfail, strict): the secured operator's heartbeat does not reach
-  the secured remote (RustDDS to RustDDS, DATA submessages fail to decrypt, also
-  with RustDDS 0.15.1 as released); the model (DATA_FRAG) does.
+- The secured operator's heartbeat pairs the secured remote (teleop). Known failure
+  (xfail, strict) with SROS2's payload-level encryption on
+  (`KEYSTORE_DATA_PROTECTION=ENCRYPT`): RustDDS to RustDDS, DATA submessages fail to
+  decrypt (also with RustDDS 0.15.1 as released); the model (DATA_FRAG) still does.
 
     tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests/test_security.py -s
 
@@ -72,8 +73,12 @@ def built():
                     "-p", "hsmm", "--bins"], cwd=REPO, check=True)
 
 
-def make_keystore(path, *enclaves):
-    subprocess.run([str(KEYSTORE_SH), "create", str(path)], check=True, capture_output=True)
+def make_keystore(path, *enclaves, data_protection=None):
+    env = dict(os.environ)
+    if data_protection:
+        env["KEYSTORE_DATA_PROTECTION"] = data_protection
+    subprocess.run([str(KEYSTORE_SH), "create", str(path)], check=True, capture_output=True,
+                   env=env)
     for e in enclaves:
         subprocess.run([str(KEYSTORE_SH), "enclave", str(path), e], check=True,
                        capture_output=True)
@@ -283,11 +288,7 @@ def test_the_same_barrage_is_heard_by_an_unsecured_remote(model, domain_id):
     assert heard["statuses_heard"] > 0, result
 
 
-@pytest.mark.xfail(strict=True, reason="RustDDS to RustDDS under DDS Security: the heartbeat's "
-                   "DATA submessages fail to decrypt at the remote (ring 'Unspecified'); "
-                   "RustDDS 0.15.1 as released too. See README, Security.")
-def test_the_secured_operator_heartbeat_pairs_the_secured_remote(keystore, model, domain_id,
-                                                                  tmp_path):
+def heartbeat_pairs(keystore, model, domain_id, tmp_path):
     model_file = tmp_path / "model.json"
     shutil.copy(model, model_file)
     env = secured(domain_id, keystore)
@@ -296,10 +297,27 @@ def test_the_secured_operator_heartbeat_pairs_the_secured_remote(keystore, model
     operator = Node(OPERATOR, ["--model-file", str(model_file), "--ros-args", "--enclave",
                                "/hsmm/operator_node", "-p", "heartbeat_input_timeout:=0.0"], env)
     try:
-        remote.wait_line(r"mode waiting -> teleop", 20)
+        t, _ = remote.wait_line(r"mode waiting -> teleop", 20)
     finally:
         remote.stop()
         operator.stop()
+    return t - remote.started
+
+
+def test_the_secured_operator_heartbeat_pairs_the_secured_remote(keystore, model, domain_id,
+                                                                  tmp_path):
+    teleop_after = heartbeat_pairs(keystore, model, domain_id, tmp_path)
+    record({"test": "secured_pair_teleop", "teleop_after_s": round(teleop_after, 2)})
+
+
+@pytest.mark.xfail(strict=True, reason="RustDDS to RustDDS with payload-level encryption "
+                   "(data_protection_kind ENCRYPT): the heartbeat's DATA submessages fail to "
+                   "decrypt at the remote (ring 'Unspecified'); RustDDS 0.15.1 as released too. "
+                   "See README, Security.")
+def test_with_payload_encryption_the_heartbeat_pairs_the_remote(model, domain_id, tmp_path):
+    ks = make_keystore(tmp_path / "sros2-governance", "/hsmm/operator_node",
+                       "/hsmm/remote_node", data_protection="ENCRYPT")
+    heartbeat_pairs(ks, model, domain_id, tmp_path)
 
 
 def rclpy_peer(domain_id, keystore, enclave, seconds, foreign=0):

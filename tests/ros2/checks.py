@@ -835,7 +835,7 @@ def check_security(work):
     (enclaves of their own); a secured rclpy arm of the same keystore feeds the
     operator and hears its heartbeat; a secured `ros2 topic echo` (its own enclave)
     gets `/remote/status` with the operator's model; an unsecured one hears nothing.
-    Returns the status, for check_security_teleop."""
+    Returns the status and the remote's log, for check_security_teleop."""
     ks = Path(work) / f"keystore-{time.monotonic_ns()}"
     keystore = REPO / "launch_scripts" / "keystore.sh"
     subprocess.run([str(keystore), "create", str(ks)], check=True, capture_output=True)
@@ -855,14 +855,14 @@ def check_security(work):
                                 "--ros-args", "--enclave", "/hsmm/operator_node"], sec_work, sec)
     rm = Proc("remote_node", [BIN / "remote_node", "--ros-args", "--enclave",
                               "/hsmm/remote_node"], sec_work, sec)
-    arm = subprocess.Popen([sys.executable, str(HERE / "secure_peer.py"), "--seconds", "16",
+    arm = subprocess.Popen([sys.executable, str(HERE / "secure_peer.py"), "--seconds", "45",
                             "--ros-args", "--enclave", "/hsmm/arm"], env=dict(env, **sec),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(4.0)
         t = time.monotonic()
         echo = ["ros2", "topic", "echo", "--once", "/remote/status", "hsmm_msgs/msg/RemoteStatus"]
-        secured = subprocess.run(echo, capture_output=True, text=True, timeout=30, env=dict(
+        secured = subprocess.run(echo, capture_output=True, text=True, timeout=40, env=dict(
             env, **sec, ROS_SECURITY_ENCLAVE_OVERRIDE="/hsmm/cli"))
         echo_s = time.monotonic() - t
         status = next(yaml.safe_load_all(secured.stdout))
@@ -887,18 +887,20 @@ def check_security(work):
     assert peer["heartbeats"] > 50 and peer["frame_id"].endswith(";secured"), (peer, arm_err[-500:])
     assert not heard_unsecured, f"an unsecured ros2 topic echo heard: {heard_unsecured[:200]}"
     stopped = rm.lines("stopped")[-1]
-    # Reported, not asserted: whether the arm's joint states reached the remote
-    # (its commands) varied between runs (491, 0).
     print(f"     security: remote commands={stopped['commands']}", flush=True)
-    assert int(stopped["models_accepted"]) == 1, stopped
-    return status
+    assert int(stopped["models_accepted"]) == 1 and int(stopped["commands"]) > 0, stopped
+    return {"status": status, "remote_log": rm.text()}
 
 
-def check_security_teleop(status):
-    """The secured operator's heartbeat reaches the secured remote: teleop (a known
-    failure: RustDDS to RustDDS, its DATA submessages do not decrypt; see README)."""
-    assert status is not None, "no status (the security check failed)"
-    assert status["mode"] == 1, f"remote mode {status['mode']} (1 = teleop): {status}"
+def check_security_teleop(result):
+    """The secured operator's heartbeat reaches the secured remote: it pairs with
+    the operator's session and goes to teleop (its status may say autonomous by the
+    time the CLI prints it: the arm's input, hence the heartbeat, ends after 45 s)."""
+    assert result is not None, "no result (the security check failed)"
+    log = result["remote_log"]
+    assert "paired with the operator session" in log and "mode waiting -> teleop" in log, \
+        f"the remote never paired; status {result['status']}"
+    assert result["status"]["since_heartbeat"] >= 0.0, result["status"]
 
 
 def main():
@@ -966,10 +968,10 @@ def main():
         tier.check("ros2 launch hsmm_teleop.launch.py (Ctrl-C)", check_launch, work)
         tier.check("ros2 launch with_sim:=true without the venv says so",
                    check_launch_sim_needs_venv, work)
-        status = tier.check("DDS Security: secured rclpy and ros2 CLI of the keystore, "
-                            "unsecured not heard", check_security, work)
+        secured = tier.check("DDS Security: secured rclpy and ros2 CLI of the keystore, "
+                             "unsecured not heard", check_security, work)
         tier.check("DDS Security: secured operator -> secured remote heartbeat (teleop)",
-                   check_security_teleop, status if isinstance(status, dict) else None)
+                   check_security_teleop, secured if isinstance(secured, dict) else None)
     finally:
         peer.close()
     ok = tier.summary(time.monotonic() - t0)
