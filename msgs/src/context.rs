@@ -6,7 +6,7 @@
 
 use std::net::{IpAddr, ToSocketAddrs};
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder};
 use ros2_client::Context;
 use thiserror::Error;
 
@@ -71,12 +71,25 @@ pub fn domain_id_from_env() -> Result<u16, DomainIdError> {
 /// `ROS_STATIC_PEERS` ([`static_peers_from_env`]; a malformed value is an error
 /// naming the entry).
 pub fn context_for_domain(domain_id: u16) -> ros2_client::CreateResult<Context> {
+    context_for_participant(participant_builder(domain_id)?.build()?)
+}
+
+/// A participant builder on `domain_id` with what the environment asks of every
+/// participant: the unicast discovery of `ROS_STATIC_PEERS`
+/// ([`static_peers_from_env`]; a malformed value is an error naming the entry).
+pub fn participant_builder(domain_id: u16) -> ros2_client::CreateResult<DomainParticipantBuilder> {
     let peers = static_peers_from_env().map_err(|e| ros2_client::CreateError::BadParameter {
         reason: e.to_string(),
     })?;
-    let participant = DomainParticipantBuilder::new(domain_id)
-        .static_peers(peers)
-        .build()?;
+    Ok(DomainParticipantBuilder::new(domain_id).static_peers(peers))
+}
+
+/// A ros2-client `Context` on a participant made elsewhere (e.g. with DDS
+/// Security), its endpoints announcing their type hashes as in
+/// [`context_for_domain`].
+pub fn context_for_participant(
+    participant: DomainParticipant,
+) -> ros2_client::CreateResult<Context> {
     crate::type_hash::announce_type_hashes(&participant).map_err(|e| {
         ros2_client::CreateError::Internal {
             reason: e.to_string(),
