@@ -2,7 +2,7 @@
 //! (`plugins.ros2dds` in the config) declared statically, as upstream's
 //! `zenoh-bridge-ros2dds` does. Timestamping is forced on (the plugin's
 //! publication caches for TRANSIENT_LOCAL topics need it).
-use zenoh::config::{Config, ModeDependentValue};
+use zenoh::config::Config;
 use zenoh::internal::{plugins::PluginsManager, runtime::RuntimeBuilder};
 use zenoh_plugin_trait::Plugin;
 
@@ -17,18 +17,19 @@ async fn main() {
         eprintln!("{path}: {e}");
         std::process::exit(2)
     });
-    config
-        .timestamping
-        .set_enabled(Some(ModeDependentValue::Unique(true)))
-        .unwrap();
-    config.adminspace.set_enabled(true).unwrap();
-    config.plugins_loading.set_enabled(true).unwrap();
+    for (key, value) in [
+        ("timestamping/enabled", "true"),
+        ("adminspace/enabled", "true"),
+        ("plugins_loading/enabled", "true"),
+    ] {
+        config.insert_json5(key, value).unwrap();
+    }
     tracing::info!(
         "hsmm-zenoh-bridge: zenoh-plugin-ros2dds {}",
         zenoh_plugin_ros2dds::ROS2Plugin::PLUGIN_LONG_VERSION
     );
-    let mgr = PluginsManager::static_plugins_only()
-        .declare_static_plugin::<zenoh_plugin_ros2dds::ROS2Plugin, &str>("ros2dds", true);
+    let mut mgr = PluginsManager::static_plugins_only();
+    mgr.declare_static_plugin::<zenoh_plugin_ros2dds::ROS2Plugin, &str>("ros2dds", true);
     let mut runtime = match RuntimeBuilder::new(config)
         .plugins_manager(mgr)
         .build()
