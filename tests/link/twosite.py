@@ -47,8 +47,12 @@ class TwoSites:
     """Everything of a two-site run on `link` (a started `link.Link`)."""
 
     def __init__(self, link, out_dir, domain_id, profile=None, say=print,
-                 operator_params=None, remote_params=None):
+                 operator_params=None, remote_params=None, transport="dds"):
         self.link = link
+        # "dds": the sites' DDS meets across the link (discovery by multicast);
+        # "zenoh-bridge": a zenoh/DDS bridge per site, only zenoh crosses
+        # (link.zenoh_bridge)
+        self.transport = transport
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.domain_id = domain_id
@@ -90,6 +94,15 @@ class TwoSites:
         env = {"PYTHONPATH": os.pathsep.join([str(REPO / "tests"), str(REPO / "launch_scripts")]),
                "CYCLONEDDS_URI": CYCLONE_URI}
         L, d = self.link, self.domain_id
+        if self.transport == "zenoh-bridge":
+            from . import zenoh_bridge
+            binary = zenoh_bridge.bridge_binary()
+            if binary is None:
+                raise TwoSiteError("the zenoh bridge is not built (tests/link/build_zenoh.sh)")
+            L.set("both", mcast_ports=[])  # no DDS discovery across: sites apart
+            self.bridges = zenoh_bridge.start_bridges(L, self.out, d, self.group, binary)
+        elif self.transport != "dds":
+            raise TwoSiteError(f"unknown transport {self.transport!r}")
         self.sim_op = self.group.add(Proc(
             "sim_op", L.argv("op", [sys.executable, "-m", "world.sim", "--domain", d,
                                     "--rate", 100, "--record", self.out / "sim_op.jsonl"]),
