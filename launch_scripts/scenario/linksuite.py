@@ -41,18 +41,33 @@ def false_switches(s, seconds, say):
     """Hold the operator's arm still with the link alive; count the remote's mode
     changes from teleop to autonomous/hold (status log, remote site)."""
     s.wait_status(lambda x: x[1] == TELEOP, 30)
-    n0 = s.rem.counts()[0]
-    t_end = time.monotonic() + seconds
+    n0, h0 = s.rem.counts()
+    l0, t_start = s.link.stats(), time.monotonic()
+    t_end = t_start + seconds
     while time.monotonic() < t_end:
         time.sleep(1.0)
     st = s.rem.statuses(n0)
+    l1, elapsed = s.link.stats(), time.monotonic() - t_start
+    rate = {d: {"offered_Bps": (l1[d]["in_bytes"] - l0[d]["in_bytes"]) / elapsed,
+                "delivered_Bps": (l1[d]["out_bytes"] - l0[d]["out_bytes"]) / elapsed}
+            for d in ("up", "down")}
+    hb = [t for t, _ in s.rem.heartbeats(h0)]
+    gaps = np.diff(hb) / 1e9 if len(hb) > 1 else np.array([])
     modes = [x[1] for x in st]
     switches = sum(1 for a, b in zip(modes, modes[1:]) if a == TELEOP and b in (AUTONOMOUS, HOLD))
     teleop_s = sum((b[0] - a[0]) / 1e9 for a, b in zip(st, st[1:]) if a[1] == TELEOP)
     say(f"alive {seconds:.0f} s with heartbeat_timeout {s.heartbeat_timeout} s: "
-        f"{switches} false switches, teleop {100 * teleop_s / max(seconds, 1e-9):.0f} % of the time")
+        f"{switches} false switches, teleop {100 * teleop_s / max(seconds, 1e-9):.0f} % of the time; "
+        f"link delivered up {rate['up']['delivered_Bps']:.0f} B/s, down "
+        f"{rate['down']['delivered_Bps']:.0f} B/s; heartbeat gaps at the remote p50 "
+        f"{pct(list(gaps), 50)} s, p99 {pct(list(gaps), 99)} s, max "
+        f"{float(gaps.max()) if gaps.size else None} s")
     return {"seconds": seconds, "heartbeat_timeout": s.heartbeat_timeout, "switches": switches,
-            "teleop_fraction": teleop_s / seconds}
+            "teleop_fraction": teleop_s / seconds, "link_rate": rate,
+            "heartbeats": len(hb), "heartbeat_gap_s": {
+                "p50": pct(list(gaps), 50), "p99": pct(list(gaps), 99),
+                "max": float(gaps.max()) if gaps.size else None,
+                "over_1s": int((gaps > 1.0).sum())}}
 
 
 def outages(s, seconds, period, length, say):
@@ -184,6 +199,9 @@ def main(argv=None):
                    help="an operator_node parameter for the link, e.g. teleop_rate:=10.0")
     p.add_argument("--start-timeout", type=float, default=60.0,
                    help="seconds to wait for the remote's first teleop")
+    p.add_argument("--transport", default="dds", choices=["dds", "zenoh-bridge"],
+                   help="dds: the sites' DDS across the link; zenoh-bridge: a zenoh/DDS "
+                        "bridge per site, only zenoh crosses (tests/link/zenoh_bridge.py)")
     p.add_argument("--report", metavar="DIR", help="only rebuild the report of a run")
     args = p.parse_args(argv)
     if args.report:
@@ -207,14 +225,16 @@ def main(argv=None):
 
     rng = np.random.default_rng(args.seed + 5000)
     res = {"command": " ".join(["launch_scripts/link.sh"] + sys.argv[1:]), "link": args.link,
-           "settings": PROFILES[args.link], "seed": args.seed}
+           "settings": PROFILES[args.link], "seed": args.seed,
+           "transport": args.transport}
     ops = {}
     for a in args.operator_param:
         k, v = a.split(":=", 1)
         ops[k] = float(v) if v.replace(".", "", 1).isdigit() else v
     res["operator_params"] = ops
     link = Link(out / "link", seed=args.seed, config=PROFILES[args.link]).start()
-    s = TwoSites(link, out, args.domain, profile=args.profile, say=say, operator_params=ops)
+    s = TwoSites(link, out, args.domain, profile=args.profile, say=say, operator_params=ops,
+                 transport=args.transport)
     s.teleop_timeout = args.start_timeout
     try:
         s.start()
@@ -296,7 +316,9 @@ def write_report(out, res):
     up = res["settings"]["up"]
     budget = up.get("rate", 0) / 8 / 2.0  # bytes per revision at 2 Hz publication
     lines = [
-        "# Two sites over the emulated link (plain DDS)", "",
+        "# Two sites over the emulated link (" + {"dds": "plain DDS", "zenoh-bridge":
+                                                  "zenoh bridges"}[res.get("transport", "dds")]
+        + ")", "",
         f"Command: `{res['command']}`; link `{res['link']}`: {json.dumps(res['settings'])}.", "",
         "## Model delivery", "",
         f"- revisions published (operator site): {len(L['published'])}; held by the remote "
@@ -311,10 +333,16 @@ def write_report(out, res):
         ", ".join(f"{r['link_up_bytes'] / 1000:.0f} kB" for r in L["demonstrations"]) +
         f"; budget at 2 Hz publication: {budget / 1000:.0f} kB per revision", "",
         "## False switches on an alive link", "",
-        "| heartbeat_timeout | minutes | false switches | teleop share |", "|---|---|---|---|"]
+        "| heartbeat_timeout | minutes | false switches | teleop share | link delivered up / down "
+        "(B/s) | heartbeat gap at the remote p50 / p99 / max (s) |", "|---|---|---|---|---|---|"]
     for a in res["alive"]:
+        r, g = a.get("link_rate"), a.get("heartbeat_gap_s") or {}
         lines.append(f"| {a['heartbeat_timeout']} s | {a['seconds'] / 60:.1f} | {a['switches']} | "
-                     f"{100 * a['teleop_fraction']:.0f} % |")
+                     f"{100 * a['teleop_fraction']:.0f} % | "
+                     + (f"{r['up']['delivered_Bps']:.0f} / {r['down']['delivered_Bps']:.0f}"
+                        if r else "") + " | "
+                     + " / ".join("-" if g.get(k) is None else f"{g[k]:.3f}"
+                                  for k in ("p50", "p99", "max")) + " |")
     lines += [
         "", "## Outages" if res.get("outages") else "",
         (f"- {res['outages']['outages']} outages of {res['outages']['length_s']} s every "
