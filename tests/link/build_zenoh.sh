@@ -10,7 +10,8 @@
 #   tests/link/build_zenoh.sh --check  # exit 0 if the cache is good, 1 if not
 #
 # Cache: $HSMM_ZENOH_CACHE, else ${XDG_CACHE_HOME:-~/.cache}/hsmm-teleop/zenoh-1.10.2.
-# A first build takes about 15 min on 2 cores (see tests/link/README.md).
+# A first build: 22.5 CPU-minutes (60 min wall on 2 cores shared with other builds;
+# about 12-20 min on 2 free cores). See README, "Zenoh (issue 11, items 2-3)".
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 src="$here/zenoh_bridge"
@@ -37,7 +38,7 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 
 mkdir -p "$cache/bin"
-echo "build_zenoh: building the zenoh bridge into $cache (first time: ~15 min)" >&2
+echo "build_zenoh: building the zenoh bridge into $cache (first time: 12-20 min on 2 free cores)" >&2
 t0=$(date +%s)
 nice -n "${HSMM_ZENOH_NICE:-10}" cargo build --release --locked --quiet \
     --manifest-path "$src/Cargo.toml" --target-dir "$cache/target" >&2
