@@ -47,9 +47,13 @@ def bridge_binary(build=False):
     return path if path and os.access(path, os.X_OK) else None
 
 
-def site_config(site, domain_id, server_addr):
+def site_config(site, domain_id, server_addr, ros2dds=None):
     """The zenoh + ros2dds plugin configuration of one site's bridge (JSON, which is
-    JSON5): the remote site's bridge listens, the operator site's connects."""
+    JSON5): the remote site's bridge listens, the operator site's connects.
+    `ros2dds`: more settings of the plugin (e.g. `pub_max_frequencies`), both sites;
+    from the environment's `HSMM_ZENOH_ROS2DDS` (a JSON object) if None."""
+    if ros2dds is None:
+        ros2dds = json.loads(os.environ.get("HSMM_ZENOH_ROS2DDS") or "{}")
     if site == "op":
         allow = {"publishers": UP_TOPICS, "subscribers": DOWN_TOPICS}
         endpoints = {"connect": {"endpoints": [f"tcp/{server_addr}:{PORT}"]}}
@@ -64,6 +68,7 @@ def site_config(site, domain_id, server_addr):
             "domain": int(domain_id),
             "nodename": f"zenoh_bridge_{site}",
             "allow": allow,
+            **ros2dds,
         }},
     }
 
