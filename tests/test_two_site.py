@@ -111,16 +111,16 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
 
 
 @pytest.mark.skipif(os.environ.get("TWO_SITE_STATIC_PEERS") != "1",
-                    reason="opt-in (TWO_SITE_STATIC_PEERS=1): not yet reliable, see below")
+                    reason="opt-in (TWO_SITE_STATIC_PEERS=1): not yet reliable, see the docstring")
 def test_static_peers_discover_without_multicast(tmp_path):
     """A WAN that carries no multicast (the filter drops every multicast datagram),
     each node given the other site's address in ROS_STATIC_PEERS (and the sites'
     Cyclone monitors the same as peers): discovery goes by unicast, the remote
     hears the heartbeats (teleop) and holds the model of a demonstration.
 
-    Opt-in until it is reliable: in 2 of 9 runs (both with debug builds) the remote
-    did not reach teleop, or did not match the model's writer, within 60 s (README,
-    "Two sites and a satellite link"; cause not found yet)."""
+    Opt-in until it is reliable: in 5 of 17 runs (release and debug builds) the
+    remote did not reach teleop, or did not match the model's writer, within 60 s
+    (README, "Two sites and a satellite link"; cause not found yet)."""
     cfg = {d: {**PROFILES["dexrov"][d], "mcast_ports": []} for d in ("up", "down")}
     with Link(tmp_path / "link", seed=6, config=cfg) as link, \
             TwoSites(link, tmp_path, DOMAIN + 2, say=print, static_peers=True,
