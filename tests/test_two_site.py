@@ -39,10 +39,11 @@ from link.twosite import TELEOP, TwoSites  # noqa: E402
 from scenario import nodes  # noqa: E402
 
 DOMAIN = 71
-# 0.5 s (the default) is below the link's round trip (620 ms): one lost heartbeat
-# holds the reliable stream for a repair, and the remote times out while the link
-# is alive (README, "Two sites and a satellite link"). A user on this link sets:
-HEARTBEAT_TIMEOUT = float(os.environ.get("TWO_SITE_HEARTBEAT_TIMEOUT", "1.5"))
+# The node's default heartbeat_timeout (0.5 s): measured with no false switch on
+# this link (README, "Two sites and a satellite link"); TWO_SITE_HEARTBEAT_TIMEOUT
+# tries another.
+REMOTE_PARAMS = ({"heartbeat_timeout": float(os.environ["TWO_SITE_HEARTBEAT_TIMEOUT"])}
+                 if "TWO_SITE_HEARTBEAT_TIMEOUT" in os.environ else {})
 LINK = os.environ.get("TWO_SITE_LINK", "dexrov")
 MIN_LEFT = 0.03  # m: the remote must have this far to go on its own after the cut
 STATUS_ALLOWANCE = 0.040  # s: /remote/status from the node to the monitor, same site
@@ -62,7 +63,7 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
 
     with Link(tmp_path / "link", seed=3, config=PROFILES[LINK]) as link, \
             TwoSites(link, tmp_path, DOMAIN, say=say,
-                     remote_params={"heartbeat_timeout": HEARTBEAT_TIMEOUT}) as s:
+                     remote_params=REMOTE_PARAMS) as s:
         # discovery crossed the link: TwoSites.start waited for teleop (heartbeats)
         assert s.status()[1] == TELEOP
         demo = hotstab.generate(11)[0]
@@ -110,21 +111,19 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
     assert rec["teleop_ns"] > rec["restore_ns"]
 
 
-@pytest.mark.skipif(os.environ.get("TWO_SITE_STATIC_PEERS") != "1",
-                    reason="opt-in (TWO_SITE_STATIC_PEERS=1): not yet reliable, see the docstring")
 def test_static_peers_discover_without_multicast(tmp_path):
     """A WAN that carries no multicast (the filter drops every multicast datagram),
     each node given the other site's address in ROS_STATIC_PEERS (and the sites'
     Cyclone monitors the same as peers): discovery goes by unicast, the remote
     hears the heartbeats (teleop) and holds the model of a demonstration.
 
-    Opt-in until it is reliable: in 5 of 17 runs (release and debug builds) the
-    remote did not reach teleop, or did not match the model's writer, within 60 s
-    (README, "Two sites and a satellite link"; cause not found yet)."""
+    Until RustDDS patch 6 was amended (no metatraffic multicast locator announced
+    with static peers) this failed in 5 of 17 runs: SEDP samples written after the
+    other site's first ACKNACK went to the multicast group only."""
     cfg = {d: {**PROFILES["dexrov"][d], "mcast_ports": []} for d in ("up", "down")}
     with Link(tmp_path / "link", seed=6, config=cfg) as link, \
             TwoSites(link, tmp_path, DOMAIN + 2, say=print, static_peers=True,
-                     remote_params={"heartbeat_timeout": HEARTBEAT_TIMEOUT}) as s:
+                     remote_params=REMOTE_PARAMS) as s:
         assert s.status()[1] == TELEOP
         learned = s.learn(hotstab.generate(12)[0], timeout=60)
         assert learned["held_ns"] is not None, "the model never reached the remote"
