@@ -89,13 +89,13 @@ fn run() -> Result<()> {
     let context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());
-    // Parameter services of our own (rosnode::services): ros2-client's speak a
-    // service mapping rmw_cyclonedds_cpp does not.
-    let mut node = context.new_node(
-        NodeName::new(&namespace, &node_name)?,
-        NodeOptions::new()
-            .enable_rosout(false)
-            .start_parameter_services(false),
+    let (mut node, surface, param_changes, triggers) = rosnode::surface::open(
+        &context,
+        &namespace,
+        &node_name,
+        ros_services::table(&params)?,
+        Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
+        ros_services::TRIGGERS,
     )?;
     // The model topic on a DDS participant of its own: a participant receives on
     // one event-loop thread, and reassembling a multi-megabyte model message
@@ -106,30 +106,18 @@ fn run() -> Result<()> {
         NodeName::new(&namespace, &format!("{node_name}_models"))?,
         NodeOptions::new().enable_rosout(false),
     )?;
-    let rosout = rosnode::logging::Rosout::new(
-        &mut node,
-        &rosnode::logging::logger_name(&namespace, &node_name),
-    )?;
-    let (param_service, param_changes) = rosnode::services::ParamService::new(
-        &mut node,
-        ros_services::table(&params)?,
-        Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
-    )?;
-    let triggers = rosnode::services::Triggers::new(&mut node, ros_services::TRIGGERS)?;
     let result = runtime.block_on(async {
         let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
-        let rosout = async {
-            match rosout {
-                Some(r) => r.run().await,
-                None => std::future::pending().await,
-            }
-        };
-        tokio::select! {
-            r = link::serve(&mut node, &mut model_node, &params, settings, domain_id, param_changes, &triggers) => r,
-            _ = param_service.run() => Ok(()),
-            _ = triggers.resend() => Ok(()),
-            _ = rosout => Ok(()),
-        }
+        let work = link::serve(
+            &mut node,
+            &mut model_node,
+            &params,
+            settings,
+            domain_id,
+            param_changes,
+            &triggers,
+        );
+        surface.serve(&triggers, work).await
     });
     // Servers before the node and the participant (else RustDDS logs "Cannot
     // remove Reader GUID" for each of their endpoints); the runtime goes with a

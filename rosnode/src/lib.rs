@@ -13,6 +13,8 @@
 //! - [`services`]: the `rcl_interfaces` parameter services and
 //!   `std_srvs/srv/Trigger` servers, with the service mapping of
 //!   `rmw_cyclonedds_cpp`.
+//! - [`surface`]: a node with its `/rosout`, parameter services and Trigger
+//!   servers, served next to the node's own work.
 //! - [`topics`]: publishers and subscriptions of typed messages, errors naming the
 //!   topic, non-blocking reliable writers.
 //! - [`logging`]: `tracing` to standard error and to `/rosout`, `--log-level`,
@@ -30,6 +32,7 @@ pub mod param_table;
 pub mod params;
 pub mod security;
 pub mod services;
+pub mod surface;
 pub mod text;
 pub mod topics;
 
