@@ -5,7 +5,7 @@
 #
 #   launch_scripts/link.sh [--demos 6] [--alive-minutes 2] [--cuts 20] [--timeout 1.5]
 #                          [--link dexrov|dexrov-10pct|dexrov-64k|...] [--seed N] [--out DIR]
-#                          [--transport dds|zenoh-bridge]
+#                          [--transport dds|zenoh-bridge] [--static-peers]
 # --transport zenoh-bridge: one zenoh/DDS bridge per site, only zenoh crosses the link
 # (tests/link/zenoh_bridge.py); builds the bridge first (tests/link/build_zenoh.sh, cached).
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"

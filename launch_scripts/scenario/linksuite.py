@@ -202,6 +202,9 @@ def main(argv=None):
     p.add_argument("--transport", default="dds", choices=["dds", "zenoh-bridge"],
                    help="dds: the sites' DDS across the link; zenoh-bridge: a zenoh/DDS "
                         "bridge per site, only zenoh crosses (tests/link/zenoh_bridge.py)")
+    p.add_argument("--static-peers", action="store_true",
+                   help="dds: the link carries no multicast and the nodes get the other "
+                        "site in ROS_STATIC_PEERS (a WAN without multicast)")
     p.add_argument("--report", metavar="DIR", help="only rebuild the report of a run")
     args = p.parse_args(argv)
     if args.report:
@@ -226,15 +229,19 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed + 5000)
     res = {"command": " ".join(["launch_scripts/link.sh"] + sys.argv[1:]), "link": args.link,
            "settings": PROFILES[args.link], "seed": args.seed,
-           "transport": args.transport}
+           "transport": args.transport, "static_peers": args.static_peers}
     ops = {}
     for a in args.operator_param:
         k, v = a.split(":=", 1)
         ops[k] = float(v) if v.replace(".", "", 1).isdigit() else v
     res["operator_params"] = ops
-    link = Link(out / "link", seed=args.seed, config=PROFILES[args.link]).start()
+    cfg = PROFILES[args.link]
+    if args.static_peers:
+        cfg = {d: {**cfg[d], "mcast_ports": []} for d in ("up", "down")}
+    res["settings"] = cfg
+    link = Link(out / "link", seed=args.seed, config=cfg).start()
     s = TwoSites(link, out, args.domain, profile=args.profile, say=say, operator_params=ops,
-                 transport=args.transport)
+                 transport=args.transport, static_peers=args.static_peers)
     s.teleop_timeout = args.start_timeout
     try:
         s.start()
@@ -249,7 +256,7 @@ def main(argv=None):
                                        "queue_max_bytes")} for d in ("up", "down")}))
         return 1
     try:
-        rss = RssSampler([s.operator])
+        rss = RssSampler([s.operator, s.remote] + list(getattr(s, "bridges", ())))
         demos = hotstab.generate(args.seed)[:args.demos]
         learned = []
         for d in demos:
@@ -363,7 +370,12 @@ def write_report(out, res):
         f"- teleop again after the restore: {len(resume)}/{len(res['cuts'])}, "
         f"p50 {pct(resume, 50):.2f} s, max {max(resume):.2f} s" if resume else "",
         "", "![link throughput](fig_link.svg)", "",
-        f"Operator resident memory (kB, first/max/last sample): {res.get('rss')}", "",
+        "Resident memory (kB, first / max / last sample, once a second): " + "; ".join(
+            f"{n} {v['first_kb']} / {v['max_kb']} / {v['last_kb']}"
+            for n, v in (res.get("rss") or {}).items() if v)
+        + "; the link's queues at most " + ", ".join(
+            f"{d} {res['link_stats'][d].get('queue_max_bytes')} B"
+            for d in ("up", "down")) + " (their bound: the profile's `queue_bytes`)", "",
         "## Link counters", "", "```", json.dumps({d: {k: v for k, v in res["link_stats"][d].items()
                                                       if not isinstance(v, dict)}
                                                   for d in ("up", "down")}, indent=1), "```"]
