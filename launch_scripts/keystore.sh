@@ -21,11 +21,11 @@
 # Cyclone DDS accept). The governance: no unauthenticated participants, join access
 # control on, discovery and liveliness encrypted, RTPS messages signed, every
 # topic's submessages encrypted (metadata_protection_kind ENCRYPT: the whole DATA
-# submessage, payload included, is encrypted on the wire), read and write access
-# control on every topic. The second, payload-level encryption
-# (data_protection_kind, ENCRYPT in SROS2's governance) is NONE by default: with it,
-# RustDDS to RustDDS (operator to remote) does not decrypt (README, Security);
-# KEYSTORE_DATA_PROTECTION=ENCRYPT makes SROS2's.
+# submessage, payload included, is encrypted on the wire) and, as in SROS2's
+# governance, every payload too (data_protection_kind ENCRYPT: a second,
+# payload-level encryption, end to end through relays), read and write access
+# control on every topic. KEYSTORE_DATA_PROTECTION=NONE (or SIGN) sets the
+# payload's protection otherwise.
 set -euo pipefail
 
 usage() {
@@ -41,7 +41,7 @@ days=3650
 now=$(date -u +%Y-%m-%dT%H:%M:%S)
 until=$(date -u -d "+$days days" +%Y-%m-%dT%H:%M:%S)
 read -r dmin dmax <<<"${KEYSTORE_DOMAINS:-0 230}"
-data_protection="${KEYSTORE_DATA_PROTECTION:-NONE}"
+data_protection="${KEYSTORE_DATA_PROTECTION:-ENCRYPT}"
 
 # S/MIME signature (text, detached) of $1 into $2 with the permissions CA.
 sign() {

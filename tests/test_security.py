@@ -16,10 +16,12 @@ The nodes secured with an SROS2-layout keystore made by `launch_scripts/keystore
   own enclave) feeds the secured operator, whose heartbeat reaches it; a secured
   rclpy peer whose certificate comes from
   another CA sends 100 heartbeats that the remote never hears.
-- The secured operator's heartbeat pairs the secured remote (teleop). Known failure
-  (xfail, strict) with SROS2's payload-level encryption on
-  (`KEYSTORE_DATA_PROTECTION=ENCRYPT`): RustDDS to RustDDS, DATA submessages fail to
-  decrypt (also with RustDDS 0.15.1 as released); the model (DATA_FRAG) still does.
+- The secured operator's heartbeat pairs the secured remote (teleop), with the
+  keystore's governance (SROS2's: payloads encrypted too, `data_protection_kind`
+  ENCRYPT), with it named explicitly, and with the payload left to the submessage's
+  encryption (`KEYSTORE_DATA_PROTECTION=NONE`). The first two fail without RustDDS
+  patch 8 (README "Security"): a DATA submessage's encrypted payload did not
+  decrypt, RustDDS to RustDDS, so the remote never paired.
 
     tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests/test_security.py -s
 
@@ -310,14 +312,22 @@ def test_the_secured_operator_heartbeat_pairs_the_secured_remote(keystore, model
     record({"test": "secured_pair_teleop", "teleop_after_s": round(teleop_after, 2)})
 
 
-@pytest.mark.xfail(strict=True, reason="RustDDS to RustDDS with payload-level encryption "
-                   "(data_protection_kind ENCRYPT): the heartbeat's DATA submessages fail to "
-                   "decrypt at the remote (ring 'Unspecified'); RustDDS 0.15.1 as released too. "
-                   "See README, Security.")
 def test_with_payload_encryption_the_heartbeat_pairs_the_remote(model, domain_id, tmp_path):
+    """SROS2's governance named explicitly (the keystore.sh default may change)."""
     ks = make_keystore(tmp_path / "sros2-governance", "/hsmm/operator_node",
                        "/hsmm/remote_node", data_protection="ENCRYPT")
-    heartbeat_pairs(ks, model, domain_id, tmp_path)
+    teleop_after = heartbeat_pairs(ks, model, domain_id, tmp_path)
+    record({"test": "secured_pair_teleop_payload_encrypt", "teleop_after_s":
+            round(teleop_after, 2)})
+
+
+def test_without_payload_encryption_the_heartbeat_pairs_the_remote(model, domain_id, tmp_path):
+    """The payload protected only by the submessage's encryption."""
+    ks = make_keystore(tmp_path / "submessage-only", "/hsmm/operator_node",
+                       "/hsmm/remote_node", data_protection="NONE")
+    teleop_after = heartbeat_pairs(ks, model, domain_id, tmp_path)
+    record({"test": "secured_pair_teleop_payload_none", "teleop_after_s":
+            round(teleop_after, 2)})
 
 
 def rclpy_peer(domain_id, keystore, enclave, seconds, foreign=0):
