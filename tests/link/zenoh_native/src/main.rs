@@ -4,6 +4,7 @@
 //!   hsmm-zenoh-native operator CONFIG.json5 [--heartbeat-rate HZ] [--model-bytes N]
 //!                                           [--model-period S] [--domain D]
 //!   hsmm-zenoh-native remote   CONFIG.json5 [--domain D]
+//!   hsmm-zenoh-native router   CONFIG.json5
 //!
 //! `operator` publishes `/teleop/heartbeat` (`std_msgs/Header`, reliable, volatile,
 //! like operator_node's writer) at `--heartbeat-rate` (20 Hz) and, every
@@ -16,6 +17,10 @@
 //! publisher's timestamp from the rmw_zenoh attachment (`src_ns`); plus the number
 //! of matched peers on the heartbeat topic whenever it changes (the backend's graph
 //! cache, from liveliness tokens).
+//!
+//! `router` only opens a zenoh session (CONFIG should say `"mode": "router"`) and
+//! keeps it open: the zenoh router of a site, the role `zenohd` / `rmw_zenohd` has
+//! in an rmw_zenoh deployment.
 //!
 //! CONFIG is a zenoh session configuration (JSON5), written by the caller
 //! (`tests/link/zenoh_native.py`): mode, endpoints, scouting off.
@@ -101,7 +106,7 @@ fn parse_args() -> Result<Args, String> {
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
-    if !matches!(a.role.as_str(), "operator" | "remote") {
+    if !matches!(a.role.as_str(), "operator" | "remote" | "router") {
         return Err(format!("unknown role {}", a.role));
     }
     Ok(a)
@@ -118,7 +123,7 @@ fn main() {
     let args = match parse_args() {
         Ok(a) => a,
         Err(e) => {
-            eprintln!("hsmm-zenoh-native: {e}\nusage: hsmm-zenoh-native operator|remote \
+            eprintln!("hsmm-zenoh-native: {e}\nusage: hsmm-zenoh-native operator|remote|router \
                        CONFIG.json5 [--heartbeat-rate HZ] [--model-bytes N] [--model-period S] \
                        [--domain D]");
             std::process::exit(2);
@@ -128,6 +133,15 @@ fn main() {
         eprintln!("hsmm-zenoh-native: {}: {e}", args.config);
         std::process::exit(2);
     });
+    if args.role == "router" {
+        use zenoh::Wait;
+        let session = zenoh::open(config).wait().expect("open the zenoh router");
+        log(serde_json::json!({"ev": "start", "role": "router", "t_ns": now_ns(),
+                               "zid": session.zid().to_string()}));
+        loop {
+            thread::sleep(Duration::from_secs(3600));
+        }
+    }
     let ctx = Context::with_options(
         ContextOptions::new().domain_id(args.domain).zenoh_config(config),
     )
