@@ -44,27 +44,29 @@ def probe_binary(build=False):
 TOPOLOGIES = ("peers", "routers")
 
 
-def session_config(role, server_addr, topology="peers", site=None):
+def session_config(role, server_addr, topology="peers", site=None, wan="tcp"):
     """The zenoh session of one role (JSON is JSON5). "peers": the two probes are
     peers, the remote's listens on the link. "routers": one zenoh router per site
     (`router` role; the remote site's listens on the link, the operator site's
-    connects), each probe a client of its site's router on loopback."""
+    connects), each probe a client of its site's router on loopback. `wan`: the
+    protocol of the link's zenoh connection, "tcp" or "udp" (zenoh's UDP unicast
+    link: no retransmission, so no head-of-line blocking, and no repair either)."""
     scouting = {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
     if topology == "routers":
         local = f"tcp/127.0.0.1:{PORT}"
         if role != "router":
             return {"mode": "client", "connect": {"endpoints": [local]}, "scouting": scouting}
         cfg = {"mode": "router", "scouting": scouting,
-               "listen": {"endpoints": [local] + ([f"tcp/{server_addr}:{PORT}"]
+               "listen": {"endpoints": [local] + ([f"{wan}/{server_addr}:{PORT}"]
                                                   if site == "rem" else [])}}
         if site == "op":
-            cfg["connect"] = {"endpoints": [f"tcp/{server_addr}:{PORT}"]}
+            cfg["connect"] = {"endpoints": [f"{wan}/{server_addr}:{PORT}"]}
         return cfg
     cfg = {"mode": "peer", "scouting": scouting}
     if role == "remote":
-        cfg["listen"] = {"endpoints": [f"tcp/{server_addr}:{PORT}"]}
+        cfg["listen"] = {"endpoints": [f"{wan}/{server_addr}:{PORT}"]}
     else:
-        cfg["connect"] = {"endpoints": [f"tcp/{server_addr}:{PORT}"]}
+        cfg["connect"] = {"endpoints": [f"{wan}/{server_addr}:{PORT}"]}
         cfg["listen"] = {"endpoints": []}
     return cfg
 
@@ -72,9 +74,9 @@ def session_config(role, server_addr, topology="peers", site=None):
 class Probe:
     """The two roles on a `Link`; `start(role)`, `events(role)` (parsed log lines)."""
 
-    def __init__(self, link, out_dir, binary, extra=(), topology="peers"):
+    def __init__(self, link, out_dir, binary, extra=(), topology="peers", wan="tcp"):
         self.link, self.out, self.binary, self.extra = link, Path(out_dir), binary, list(extra)
-        self.topology = topology
+        self.topology, self.wan = topology, wan
         self.procs, self.logs, self.n = {}, {}, 0
 
     def start(self, role, site=None):
@@ -84,7 +86,7 @@ class Probe:
         name = f"router_{site}" if role == "router" else role
         cfg = self.out / f"zenoh_{name}.json5"
         cfg.write_text(json.dumps(session_config(role, self.link.address("rem"), self.topology,
-                                                 site), indent=1))
+                                                 site, self.wan), indent=1))
         log = self.out / f"{name}-{self.n}.jsonl"
         args = [self.binary, role, cfg] + (self.extra if role == "operator" else [])
         env = dict(os.environ, RUST_LOG=os.environ.get("ZENOH_NATIVE_LOG", "zenoh=warn"))
@@ -160,7 +162,7 @@ def model_figures(pub, recv, until_ns, since_ns=0):
         if e["topic"] == "model" and e["revision"] not in got:
             got[e["revision"]] = e["t_ns"]
     delays = [(got[r] - t) / 1e9 for r, t in sent.items() if r in got]
-    return {"published": len(sent), "received": len(got),
+    return {"published": len(sent), "received": sum(r in got for r in sent),
             "delivery_p50_s": pct(delays, 0.5), "delivery_max_s": max(delays) if delays else None}
 
 
@@ -177,7 +179,7 @@ def link_bytes(st, seconds):
 
 
 def run(link_name, out, binary, alive_s=120.0, cuts=(4.0, 15.0), seed=1, extra=(),
-        restart_remote=True, settle_s=20.0, topology="peers", say=print):
+        restart_remote=True, settle_s=20.0, topology="peers", wan="tcp", say=print):
     """The measurement: start both roles, `alive_s` of undisturbed link, then each cut
     (both directions, `cuts` seconds each, `settle_s` after each restore), then a
     restarted remote (does it get the last model before the next revision?). Returns
@@ -185,10 +187,10 @@ def run(link_name, out, binary, alive_s=120.0, cuts=(4.0, 15.0), seed=1, extra=(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config = {k: dict(v, mcast_ports=[]) for k, v in PROFILES[link_name].items()}
-    res = {"link": link_name, "alive_s": alive_s, "seed": seed, "topology": topology,
+    res = {"link": link_name, "alive_s": alive_s, "seed": seed, "topology": topology, "wan": wan,
            "operator_args": list(extra)}
     with Link(out / "link", seed=seed, config=config) as link:
-        probe = Probe(link, out, binary, extra, topology)
+        probe = Probe(link, out, binary, extra, topology, wan)
         try:
             t_start = time.time_ns()
             if topology == "routers":
@@ -290,6 +292,7 @@ def main(argv=None):
     ap.add_argument("--out", default="out/zenoh_native")
     ap.add_argument("--no-restart", action="store_true")
     ap.add_argument("--topology", default="peers", choices=TOPOLOGIES)
+    ap.add_argument("--wan", default="tcp", choices=("tcp", "udp"))
     ap.add_argument("--probe-arg", action="append", default=[],
                     help="passed to the operator role, e.g. --probe-arg=--heartbeat-rate "
                          "--probe-arg=10")
@@ -300,7 +303,7 @@ def main(argv=None):
     cuts = [float(x) for x in a.cuts.split(",") if x]
     t0 = time.monotonic()
     res = run(a.link, a.out, binary, a.alive, cuts, a.seed, a.probe_arg,
-              restart_remote=not a.no_restart, topology=a.topology,
+              restart_remote=not a.no_restart, topology=a.topology, wan=a.wan,
               say=lambda s: print(f"[{time.monotonic() - t0:6.1f} s] {s}", flush=True))
     print(json.dumps(res, indent=1))
 
