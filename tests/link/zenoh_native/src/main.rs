@@ -64,11 +64,17 @@ struct Model {
 }
 
 fn now_ns() -> i64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
 }
 
 fn stamp(ns: i64) -> Time {
-    Time { sec: (ns / 1_000_000_000) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+    Time {
+        sec: (ns / 1_000_000_000) as i32,
+        nanosec: (ns % 1_000_000_000) as u32,
+    }
 }
 
 fn log(line: serde_json::Value) {
@@ -93,8 +99,14 @@ fn parse_args() -> Result<Args, String> {
     let mut it = std::env::args().skip(1);
     let role = it.next().ok_or("missing role (operator|remote)")?;
     let config = it.next().ok_or("missing CONFIG.json5")?;
-    let mut a = Args { role, config, heartbeat_rate: 20.0, model_bytes: 6400, model_period: 5.0,
-                       domain: 0 };
+    let mut a = Args {
+        role,
+        config,
+        heartbeat_rate: 20.0,
+        model_bytes: 6400,
+        model_period: 5.0,
+        domain: 0,
+    };
     while let Some(flag) = it.next() {
         let v = it.next().ok_or(format!("{flag} needs a value"))?;
         let bad = |e: &dyn std::fmt::Display| format!("{flag} {v}: {e}");
@@ -114,7 +126,9 @@ fn parse_args() -> Result<Args, String> {
 
 fn latched() -> QosProfile {
     QosProfile::publisher_default()
-        .reliability(Reliability::Reliable { when_full: WhenFull::Block })
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Block,
+        })
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: 1 })
 }
@@ -123,9 +137,11 @@ fn main() {
     let args = match parse_args() {
         Ok(a) => a,
         Err(e) => {
-            eprintln!("hsmm-zenoh-native: {e}\nusage: hsmm-zenoh-native operator|remote|router \
+            eprintln!(
+                "hsmm-zenoh-native: {e}\nusage: hsmm-zenoh-native operator|remote|router \
                        CONFIG.json5 [--heartbeat-rate HZ] [--model-bytes N] [--model-period S] \
-                       [--domain D]");
+                       [--domain D]"
+            );
             std::process::exit(2);
         }
     };
@@ -136,18 +152,25 @@ fn main() {
     if args.role == "router" {
         use zenoh::Wait;
         let session = zenoh::open(config).wait().expect("open the zenoh router");
-        log(serde_json::json!({"ev": "start", "role": "router", "t_ns": now_ns(),
-                               "zid": session.zid().to_string()}));
+        log(
+            serde_json::json!({"ev": "start", "role": "router", "t_ns": now_ns(),
+                               "zid": session.zid().to_string()}),
+        );
         loop {
             thread::sleep(Duration::from_secs(3600));
         }
     }
     let ctx = Context::with_options(
-        ContextOptions::new().domain_id(args.domain).zenoh_config(config),
+        ContextOptions::new()
+            .domain_id(args.domain)
+            .zenoh_config(config),
     )
     .expect("open the zenoh session");
     let node = ctx
-        .new_node(NodeName::new("/", &format!("{}_probe", args.role)).unwrap(), NodeOptions::new())
+        .new_node(
+            NodeName::new("/", &format!("{}_probe", args.role)).unwrap(),
+            NodeOptions::new(),
+        )
         .expect("create the node");
     let hb_topic = node.create_topic(
         &Name::new(HEARTBEAT.0, HEARTBEAT.1).unwrap(),
@@ -159,12 +182,18 @@ fn main() {
         MessageTypeName::new("hsmm_probe", "Model"),
         &latched(),
     );
-    log(serde_json::json!({"ev": "start", "role": args.role, "t_ns": now_ns(),
-                           "zid": ctx.session().zid().to_string()}));
+    log(
+        serde_json::json!({"ev": "start", "role": args.role, "t_ns": now_ns(),
+                           "zid": ctx.session().zid().to_string()}),
+    );
 
     if args.role == "operator" {
-        let hb = node.create_publisher::<Header>(&hb_topic, None).expect("heartbeat publisher");
-        let model = node.create_publisher::<Model>(&model_topic, None).expect("model publisher");
+        let hb = node
+            .create_publisher::<Header>(&hb_topic, None)
+            .expect("heartbeat publisher");
+        let model = node
+            .create_publisher::<Model>(&model_topic, None)
+            .expect("model publisher");
         let n_values = args.model_bytes.saturating_sub(64) / 8;
         let period = Duration::from_secs_f64(1.0 / args.heartbeat_rate);
         let model_every = (args.model_period * args.heartbeat_rate).round().max(1.0) as u64;
@@ -176,29 +205,46 @@ fn main() {
                 thread::sleep(wait);
             }
             let t = now_ns();
-            let r = hb.publish(Header { stamp: stamp(t), frame_id: seq.to_string() });
-            log(serde_json::json!({"ev": "pub", "topic": "heartbeat", "seq": seq, "t_ns": t,
-                                   "ok": r.is_ok()}));
+            let r = hb.publish(Header {
+                stamp: stamp(t),
+                frame_id: seq.to_string(),
+            });
+            log(
+                serde_json::json!({"ev": "pub", "topic": "heartbeat", "seq": seq, "t_ns": t,
+                                   "ok": r.is_ok()}),
+            );
             if seq % model_every == model_every / 2 {
                 let revision = seq / model_every + 1;
-                let m = Model { stamp: stamp(t), model_id: "probe".into(), revision,
-                                values: vec![revision as f64; n_values] };
+                let m = Model {
+                    stamp: stamp(t),
+                    model_id: "probe".into(),
+                    revision,
+                    values: vec![revision as f64; n_values],
+                };
                 let t = now_ns();
                 let r = model.publish(m);
-                log(serde_json::json!({"ev": "pub", "topic": "model", "revision": revision,
+                log(
+                    serde_json::json!({"ev": "pub", "topic": "model", "revision": revision,
                                        "values": n_values, "t_ns": t, "ok": r.is_ok(),
-                                       "took_ns": now_ns() - t}));
+                                       "took_ns": now_ns() - t}),
+                );
             }
             let n = hb.get_subscription_count(&node);
             if n != peers {
                 peers = n;
-                log(serde_json::json!({"ev": "matched", "topic": "heartbeat", "count": n,
-                                       "t_ns": now_ns()}));
+                log(
+                    serde_json::json!({"ev": "matched", "topic": "heartbeat", "count": n,
+                                       "t_ns": now_ns()}),
+                );
             }
         }
     } else {
-        let hb = node.create_subscription::<Header>(&hb_topic, None).expect("heartbeat sub");
-        let model = node.create_subscription::<Model>(&model_topic, None).expect("model sub");
+        let hb = node
+            .create_subscription::<Header>(&hb_topic, None)
+            .expect("heartbeat sub");
+        let model = node
+            .create_subscription::<Model>(&model_topic, None)
+            .expect("model sub");
         thread::spawn(move || loop {
             match futures::executor::block_on(hb.async_take()) {
                 Ok((h, info)) => log(serde_json::json!({
@@ -225,8 +271,10 @@ fn main() {
             let n = ctx.publisher_count("/teleop/heartbeat");
             if n != peers {
                 peers = n;
-                log(serde_json::json!({"ev": "matched", "topic": "heartbeat", "count": n,
-                                       "t_ns": now_ns()}));
+                log(
+                    serde_json::json!({"ev": "matched", "topic": "heartbeat", "count": n,
+                                       "t_ns": now_ns()}),
+                );
             }
             thread::sleep(Duration::from_millis(50));
         }
