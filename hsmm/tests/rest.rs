@@ -4,6 +4,9 @@
 use hsmm::structure::{jaccard, visited_states, Structure};
 use hsmm::{LearnerParams, Model, OnlineLearner, RestDetector, RestParams, StateKind};
 use proptest::prelude::*;
+
+mod common;
+use common::reach;
 use std::collections::BTreeSet;
 
 fn rest_params() -> RestParams {
@@ -16,21 +19,6 @@ fn learner(lambda: f64, rest: Option<RestParams>) -> OnlineLearner {
         params = params.with_rest(r);
     }
     OnlineLearner::new(params, vec!["x".into(), "y".into()], 0.01).unwrap()
-}
-
-/// Rest at `from`, a minimum-jerk move to `to` in `move_steps`, rest at `to`.
-fn reach(from: [f64; 2], to: [f64; 2], move_steps: usize, rest_steps: usize) -> Vec<Vec<f64>> {
-    let mut out = vec![from.to_vec(); rest_steps];
-    for n in 1..=move_steps {
-        let t = n as f64 / move_steps as f64;
-        let s = t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
-        out.push(vec![
-            from[0] + s * (to[0] - from[0]),
-            from[1] + s * (to[1] - from[1]),
-        ]);
-    }
-    out.extend(std::iter::repeat_n(to.to_vec(), rest_steps));
-    out
 }
 
 /// Learns `demos` in order; returns the states each one was assigned to.

@@ -159,3 +159,18 @@ pub fn path_demos<R: Rng>(rng: &mut R, n: usize, noise: f64) -> Vec<Vec<Vec<f64>
         })
         .collect()
 }
+
+/// Rest at `from`, a minimum-jerk move to `to` in `move_steps`, rest at `to`.
+pub fn reach(from: [f64; 2], to: [f64; 2], move_steps: usize, rest_steps: usize) -> Vec<Vec<f64>> {
+    let mut out = vec![from.to_vec(); rest_steps];
+    for n in 1..=move_steps {
+        let t = n as f64 / move_steps as f64;
+        let s = t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
+        out.push(vec![
+            from[0] + s * (to[0] - from[0]),
+            from[1] + s * (to[1] - from[1]),
+        ]);
+    }
+    out.extend(std::iter::repeat_n(to.to_vec(), rest_steps));
+    out
+}
