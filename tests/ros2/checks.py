@@ -892,7 +892,8 @@ def check_security(work):
           flush=True)
     assert status["model_id"] == "secured", status
     assert status["revision"] == model["revision"], status
-    assert peer["heartbeats"] > 50 and peer["frame_id"].endswith(";secured"), (peer, arm_err[-500:])
+    assert peer["heartbeats"] > 50 and peer["frame_id"].endswith(";secured"), (
+        peer, arm_err[-1500:], "operator log:", op.text()[-3000:])
     assert not heard_unsecured, f"an unsecured ros2 topic echo heard: {heard_unsecured[:200]}"
     stopped = rm.lines("stopped")[-1]
     print(f"     security: remote commands={stopped['commands']}", flush=True)
