@@ -10,19 +10,22 @@ use crate::builtin_interfaces::Time;
 use crate::message::ros_message;
 
 /// `hsmm_msgs/HsmmModel` (`msgs/hsmm_msgs/msg/HsmmModel.msg`): a hidden semi-Markov
-/// model, `K` states of dimension `D`, every matrix row-major.
+/// model, `K` states of dimension `D`, every matrix row-major, the transitions
+/// sparse (the `E` non-zero `a_ij` only).
 ///
 /// Published on `/hsmm/model` (reliable, transient-local, keep-last 1,
 /// [`crate::qos::latched`]) whenever the model changed.
 ///
 /// # Size on the wire
 /// Measured by serialising one (`cargo test -p msgs --test wire wire_size`): with
-/// `K = 14` states, `D = 7` dimensions named after Baxter's left-arm joints and a
-/// 36-character `model_id` (a UUID), a message is **6 412 bytes** of CDR,
-/// the 4-byte encapsulation header included. Of these, `8·K·(K + D + D(D+1)/2 + 6)`
-/// = 6 160 are the numbers; the rest are names, scalars, sequence lengths and
-/// alignment. It grows with `K²` and `K·D²`; at an MTU of 1500 it travels in
-/// fragments.
+/// `K = 14` states in a chain (`E = 13` transitions), `D = 7` dimensions named
+/// after Baxter's left-arm joints and a 36-character `model_id` (a UUID), a
+/// message is **5 064 bytes** of CDR, the 4-byte encapsulation header included
+/// (6 416 when the transitions were sent as the dense `K×K`). Of these,
+/// `8·K·(D + D(D+1)/2 + 6) + 16·E` = 4 800 are the numbers; the rest are names,
+/// scalars, sequence lengths and alignment. It grows with `K·D²` and `E` (about
+/// one to two entries per state for a learned model); at an MTU of 1500 it
+/// travels in fragments.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct HsmmModel {
     /// When this revision was made.
@@ -49,9 +52,17 @@ pub struct HsmmModel {
     /// Lower triangles of the covariances row by row
     /// (`S00, S10, S11, S20, S21, S22, …`), state by state: `K·D(D+1)/2`.
     pub covariances: Vec<f64>,
-    /// Transition probabilities `a_ij`, `K·K` row-major; an all-zero row is a
-    /// terminal state.
-    pub transitions: Vec<f64>,
+    /// Row `i` of each non-zero transition probability `a_ij`. With
+    /// [`transition_to`](Self::transition_to) and
+    /// [`transition_probabilities`](Self::transition_probabilities), of the same
+    /// length (at most `K²`): the non-zero `a_ij` in strictly increasing row-major
+    /// order of `(i, j)`. An omitted `a_ij` is 0; a state with no entry is terminal.
+    pub transition_from: Vec<u32>,
+    /// Column `j` of each non-zero `a_ij` (see
+    /// [`transition_from`](Self::transition_from)).
+    pub transition_to: Vec<u32>,
+    /// The non-zero `a_ij`, each in `(0, 1]`; the entries of one row sum to 1.
+    pub transition_probabilities: Vec<f64>,
     /// End probabilities `τ_i`, length `K`: the chance that a stay in state `i`
     /// ends the task (1 for a terminal state); states with `τ_i > 0` are goals.
     pub end_probabilities: Vec<f64>,

@@ -41,10 +41,9 @@ fn fields_land_where_the_msg_file_says() {
     model.transitions =
         nalgebra::DMatrix::from_row_slice(3, 3, &[0.0, 0.25, 0.75, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
     let msg = HsmmModel::from(&model);
-    assert_eq!(
-        msg.transitions,
-        vec![0.0, 0.25, 0.75, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    );
+    assert_eq!(msg.transition_from, vec![0, 0, 1]);
+    assert_eq!(msg.transition_to, vec![1, 2, 2]);
+    assert_eq!(msg.transition_probabilities, vec![0.25, 0.75, 1.0]);
     let s = &model.covariances[1];
     assert_eq!(msg.covariances[3..6], [s[(0, 0)], s[(1, 0)], s[(1, 1)]]);
     assert_eq!(msg.means[2..4], [model.means[1][0], model.means[1][1]]);
@@ -56,7 +55,7 @@ fn fields_land_where_the_msg_file_says() {
 #[test]
 fn every_packed_length_is_checked() {
     type Edit = fn(&mut HsmmModel);
-    let cases: [(&str, Edit, usize, usize); 8] = [
+    let cases: [(&str, Edit, usize, usize); 9] = [
         ("initial", |m| m.initial.push(0.0), 14, 15),
         (
             "means",
@@ -67,7 +66,20 @@ fn every_packed_length_is_checked() {
             97,
         ),
         ("covariances", |m| m.covariances.extend([1.0; 7]), 392, 399),
-        ("transitions", |m| m.transitions.truncate(14 * 13), 196, 182),
+        (
+            "transition_to",
+            |m| {
+                m.transition_to.pop();
+            },
+            13,
+            12,
+        ),
+        (
+            "transition_probabilities",
+            |m| m.transition_probabilities.push(0.5),
+            13,
+            14,
+        ),
         (
             "end_probabilities",
             |m| m.end_probabilities.push(0.0),
@@ -156,7 +168,7 @@ fn empty_model_is_invalid() {
         &mut msg.initial,
         &mut msg.means,
         &mut msg.covariances,
-        &mut msg.transitions,
+        &mut msg.transition_probabilities,
         &mut msg.end_probabilities,
         &mut msg.duration_means,
         &mut msg.duration_variances,
@@ -164,20 +176,21 @@ fn empty_model_is_invalid() {
         v.clear();
     }
     msg.duration_counts.clear();
+    msg.transition_from.clear();
+    msg.transition_to.clear();
     assert_eq!(convert(&msg), Err(ConvertError::Invalid(ModelError::Empty)));
 }
 
 #[test]
 fn nan_anywhere_is_rejected_naming_the_field() {
     type Edit = fn(&mut HsmmModel);
-    let cases: [(&str, Edit); 10] = [
+    let cases: [(&str, Edit); 9] = [
         ("dt", |m| m.dt = f64::NAN),
         ("lambda", |m| m.distance_threshold = f64::NAN),
         ("gamma", |m| m.covariance_regularizer = f64::INFINITY),
         ("priors", |m| m.priors[3] = f64::NAN),
         ("means", |m| m.means[20] = f64::NAN),
         ("covariances", |m| m.covariances[30] = f64::NAN),
-        ("transitions", |m| m.transitions[1] = f64::NAN),
         ("end_probabilities", |m| m.end_probabilities[2] = f64::NAN),
         ("duration_means", |m| m.duration_means[0] = f64::NAN),
         ("duration_variances", |m| {
@@ -231,17 +244,7 @@ fn probabilities_are_checked() {
         }))
     ));
     let mut msg = message();
-    msg.transitions[14 + 2] = 0.5; // row 1 now sums to 1.5
-    assert!(matches!(
-        convert(&msg),
-        Err(ConvertError::Invalid(ModelError::BadTransitionRow {
-            state: 1,
-            ..
-        }))
-    ));
-    let mut msg = message();
-    msg.transitions[0] = 1.0; // a_00: self-transitions are not allowed
-    msg.transitions[1] = 0.0;
+    msg.transition_to[0] = 0; // a_00: self-transitions are not allowed
     assert_eq!(
         convert(&msg),
         Err(ConvertError::Invalid(ModelError::SelfTransition {

@@ -149,13 +149,14 @@ fn decoding_errors() {
 
 #[test]
 fn wire_size_of_the_hot_stab_model() {
-    // K = 14 (the paper's hot-stab model), D = 7 (Baxter's left arm), a UUID model id.
+    // K = 14 (the paper's hot-stab model), D = 7 (Baxter's left arm), a UUID model id;
+    // a chain: 13 non-zero transitions (6 416 bytes when they were sent dense).
     let model = common::chain_model(14, &common::LEFT);
     assert_eq!(model.model_id.len(), 36);
     let msg = HsmmModel::from(&model);
     let bytes = to_cdr(&msg).unwrap();
     println!("HsmmModel K=14 D=7: {} bytes", bytes.len());
-    assert_eq!(bytes.len(), 6_416);
+    assert_eq!(bytes.len(), 5_064);
 }
 
 fn finite() -> impl Strategy<Value = f64> {

@@ -372,6 +372,9 @@ impl RemoteController {
     /// use): the model to prepare, or `None` for the revision in use.
     pub fn screen_model(&self, msg: &HsmmModel) -> Result<Option<hsmm::Model>, ModelRejected> {
         self.check_paired(&msg.model_id)?;
+        if self.models.is_new(&msg.model_id, msg.revision)? {
+            crate::model_cache::check_state_count(msg, &self.settings)?;
+        }
         let model = self.models.screen(msg)?;
         if let Some(m) = &model {
             crate::model_cache::check_limits(m, &self.settings)?;

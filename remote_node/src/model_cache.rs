@@ -3,6 +3,8 @@
 //!
 //! A message becomes the model in use only if all of these hold, else it is
 //! refused with the reason and the cached model stays:
+//! - it declares at most `max_states` states (checked on the message, before
+//!   the conversion allocates the dense `K×K` transitions);
 //! - it converts into a valid `hsmm::Model` (`msgs::convert`, which applies
 //!   `Model::validate`: NaN, sizes, SPD covariances, stochastic rows, …);
 //! - it is not an older revision of the model in use (same `model_id`); the same
@@ -184,6 +186,24 @@ pub fn check_limits(model: &Model, settings: &Settings) -> Result<(), ModelRejec
         .map_err(ModelRejected::OutsideLimits)
 }
 
+/// `K ≤ max_states` on the message itself, before it is converted: the
+/// conversion allocates the dense `K×K` transitions (the message carries only
+/// the non-zero entries, so a message of few bytes can declare a large `K`),
+/// and validation is `O(K²)`. O(1).
+pub fn check_state_count(msg: &HsmmModel, settings: &Settings) -> Result<(), ModelRejected> {
+    let k = msg.priors.len();
+    let max = settings.model_limits.max_states;
+    if k > max {
+        return Err(ModelRejected::OutsideLimits(
+            hsmm::ModelError::OutsideLimit {
+                limit: "max_states",
+                detail: format!("{k} states, more than {max}"),
+            },
+        ));
+    }
+    Ok(())
+}
+
 /// Converts (and so validates) a message, checks it against the limits, maps and
 /// prepares it: everything a model costs, for a blocking thread, stopped
 /// between stages by `cancel`.
@@ -192,6 +212,7 @@ pub fn convert_and_prepare(
     settings: &Settings,
     cancel: &Cancel,
 ) -> Result<PreparedModel, ModelRejected> {
+    check_state_count(msg, settings)?;
     let model = Model::try_from(msg)?;
     cancel.check("after the conversion")?;
     prepare_cancellable(model, settings, cancel)

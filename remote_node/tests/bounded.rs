@@ -80,6 +80,33 @@ fn extreme_but_valid_models_are_refused_naming_the_limit() {
     );
 }
 
+/// The sparse transitions let a small message declare many states: `K` is
+/// bounded on the message, before the conversion allocates the dense `K×K`
+/// transitions, by `max_states` (and by the conversion's own `MAX_STATES`).
+#[test]
+fn a_large_k_is_refused_before_the_conversion() {
+    let params = RemoteParams::default();
+    let mut c = controller(&params, 0);
+    let mut msg = HsmmModel::from(&small_model(1));
+    // 4096 states (the conversion's own ceiling) but nothing else: a message of
+    // 32 KiB that would cost 128 MiB of dense transitions.
+    msg.priors = vec![1.0 / 4096.0; 4096];
+    assert_eq!(refused_limit(c.handle_model(0, &msg)), "max_states");
+    let settings = params.validate().unwrap();
+    let r = remote_node::model_cache::convert_and_prepare(&msg, &settings, &Cancel::new());
+    assert!(
+        matches!(
+            &r,
+            Err(ModelRejected::OutsideLimits(ModelError::OutsideLimit {
+                limit: "max_states",
+                ..
+            }))
+        ),
+        "{r:?}"
+    );
+    assert!(c.model().is_none());
+}
+
 /// A cycle through `k` states near the neutral pose whose only way out is a
 /// tiny end probability: iterating the absorption equation would need about
 /// `1/τ` sweeps.

@@ -1,6 +1,7 @@
 # A hidden semi-Markov model learned online (theta* of Algorithm 1), in compact form.
 # Published by operator_node on /hsmm/model (reliable, transient-local, keep-last 1)
-# only when the model changed. K states of dimension D; every matrix is row-major.
+# only when the model changed. K states of dimension D; every matrix is row-major,
+# the transitions are sparse.
 
 builtin_interfaces/Time stamp
 
@@ -30,8 +31,15 @@ float64[] means
 # (S00, S10, S11, S20, S21, S22, ...), state by state.
 float64[] covariances
 
-# K*K transition probabilities a_ij, row-major; an all-zero row is a terminal state.
-float64[] transitions
+# The transition probabilities a_ij, sparse: only the non-zero ones. Entry n says
+# a_ij = transition_probabilities[n] for i = transition_from[n], j = transition_to[n].
+# The three have the same length (at most K*K); every index is < K; the pairs (i, j)
+# are in strictly increasing row-major order (sorted by i, then j; no pair twice);
+# every probability is in (0, 1] and the entries of one state i sum to 1. An omitted
+# a_ij is 0; no a_ii (durations model the stay); a state with no entry is terminal.
+uint32[] transition_from
+uint32[] transition_to
+float64[] transition_probabilities
 
 # Per state (length K): probability that a stay of the state ends the task (1 for a
 # terminal state; > 0 for every state a demonstration ended in). The goals.
