@@ -108,11 +108,78 @@ def message_size(model):
         dimension_names=list(model["dimension_names"]), distance_threshold=model["lambda"],
         covariance_regularizer=model["gamma"], priors=model["priors"],
         initial=model["initial"], means=[x for m in model["means"] for x in m],
-        covariances=cov, transitions=[x for row in model["transitions"] for x in row],
+        covariances=cov,
+        **dict(zip(("transition_from", "transition_to", "transition_probabilities"),
+                   rt.sparse_transitions(model["transitions"]))),
         end_probabilities=model["end_probabilities"],
         duration_counts=model["duration_counts"], duration_means=model["duration_means"],
         duration_variances=model["duration_variances"])
     return len(msg.serialize())
+
+
+def dense_message_size(model):
+    """Bytes of the model in the former HsmmModel layout (before issue 9's sparse
+    transitions): `float64[] transitions`, K×K row-major, in place of the three
+    sparse arrays. For the before/after figures of `--message-sizes`."""
+    from dataclasses import dataclass, field
+
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl import types as t
+
+    from world import ros_types as rt
+
+    @dataclass
+    class DenseHsmmModel(IdlStruct, typename="hsmm_msgs::msg::dds_::HsmmModel_"):
+        stamp: rt.Time = field(default_factory=rt.Time)
+        model_id: str = ""
+        revision: t.uint64 = 0
+        dt: t.float64 = 0.0
+        dimension_names: t.sequence[str] = field(default_factory=list)
+        distance_threshold: t.float64 = 0.0
+        covariance_regularizer: t.float64 = 0.0
+        priors: t.sequence[t.float64] = field(default_factory=list)
+        initial: t.sequence[t.float64] = field(default_factory=list)
+        means: t.sequence[t.float64] = field(default_factory=list)
+        covariances: t.sequence[t.float64] = field(default_factory=list)
+        transitions: t.sequence[t.float64] = field(default_factory=list)
+        end_probabilities: t.sequence[t.float64] = field(default_factory=list)
+        duration_counts: t.sequence[t.uint64] = field(default_factory=list)
+        duration_means: t.sequence[t.float64] = field(default_factory=list)
+        duration_variances: t.sequence[t.float64] = field(default_factory=list)
+        goal_names: t.sequence[str] = field(default_factory=list)
+
+    d = len(model["dimension_names"])
+    cov = [s[r][c] for s in model["covariances"] for r in range(d) for c in range(r + 1)]
+    msg = DenseHsmmModel(
+        model_id="0" * 36, revision=model["revision"], dt=model["dt"],
+        dimension_names=list(model["dimension_names"]), distance_threshold=model["lambda"],
+        covariance_regularizer=model["gamma"], priors=model["priors"],
+        initial=model["initial"], means=[x for m in model["means"] for x in m],
+        covariances=cov, transitions=[float(x) for row in model["transitions"] for x in row],
+        end_probabilities=model["end_probabilities"],
+        duration_counts=model["duration_counts"], duration_means=model["duration_means"],
+        duration_variances=model["duration_variances"])
+    return len(msg.serialize())
+
+
+def message_sizes(hsmm, seed):
+    """CDR bytes of HsmmModel, dense (before) and sparse (now), for the README's
+    cases: each skill at its few and many demonstrations, under every config."""
+    print("| skill | learner | demos | K | non-zero a_ij | dense B | sparse B | change |")
+    print("|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for skill, (gen, per_goal, per_goal_many) in SKILLS.items():
+            for name, config in CONFIGS.items():
+                for per in (per_goal, per_goal_many):
+                    if name.startswith("Algorithm 1") and per == per_goal_many:
+                        continue  # thousands of states: not a case worth the minutes
+                    demos = gen.generate(seed, per_receptacle=per)
+                    model, info, _ = learn(hsmm, demos, config, Path(tmp))
+                    nz = sum(1 for row in model["transitions"] for x in row if x != 0)
+                    dense, sparse = dense_message_size(model), message_size(model)
+                    print(f"| {skill} | {name} | {len(demos)} | {info['states']} | {nz} | "
+                          f"{dense} | {sparse} | {100 * (sparse - dense) / dense:+.0f} % |",
+                          flush=True)
 
 
 def learn(hsmm, demos, config, work):
@@ -243,7 +310,13 @@ def main(argv=None):
     parser.add_argument("--skip-old", action="store_true",
                         help="leave Algorithm 1 at lambda 0.04 out of the table (the slowest "
                              "part; the growth figure keeps it)")
+    parser.add_argument("--message-sizes", action="store_true",
+                        help="only print the model message's CDR bytes, dense (the former "
+                             "layout) and sparse, for the first seed's models")
     args = parser.parse_args(argv)
+    if args.message_sizes:
+        message_sizes(args.hsmm, parse_seeds(args.seeds)[0])
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = parse_seeds(args.seeds)

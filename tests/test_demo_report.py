@@ -168,7 +168,8 @@ def test_model_from_message_unpacks_lower_triangles():
     msg = {"model_id": "m", "revision": 3, "dt": 0.01, "dimension_names": ["a", "b", "c"],
            "distance_threshold": 0.1, "covariance_regularizer": 1e-4, "priors": [0.5, 0.5],
            "initial": [1.0, 0.0], "means": [0.0] * 6, "covariances": packed,
-           "transitions": [0, 1, 0, 0], "end_probabilities": [0, 1],
+           "transition_from": [0], "transition_to": [1], "transition_probabilities": [1.0],
+           "end_probabilities": [0, 1],
            "duration_counts": [1, 1], "duration_means": [5, 5], "duration_variances": [1, 1]}
     m = Model.from_message(msg)
     assert np.allclose(m.covs[0], covs[0]) and np.allclose(m.covs[1], covs[1])

@@ -99,7 +99,7 @@ def slow_mixing(m, k, tau):
     trans = np.zeros((k, k))
     for i in range(k):
         trans[i, (i + 1) % k] = 1.0
-    m.transitions = trans.ravel().tolist()
+    rt.set_transitions(m, trans)
     m.end_probabilities = [tau] + [0.0] * (k - 1)
     m.duration_counts = [3] * k
     m.duration_means = [10.0] * k

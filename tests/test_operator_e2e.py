@@ -178,6 +178,7 @@ def hsmm_learn(demos, workdir, *extra):
 def assert_message_equals_model(msg, model, what, tol=1e-9):
     """An HsmmModel message against an hsmm JSON model: same shape, numbers to tol."""
     import numpy as np
+    from world import ros_types as rt
     k, d = len(model["priors"]), len(model["dimension_names"])
     assert len(msg.priors) == k, f"{what}: {len(msg.priors)} states, hsmm learn {k}"
     assert list(msg.dimension_names) == model["dimension_names"]
@@ -190,7 +191,7 @@ def assert_message_equals_model(msg, model, what, tol=1e-9):
         "initial": (msg.initial, model["initial"]),
         "means": (msg.means, np.ravel(model["means"])),
         "covariances": (msg.covariances, np.ravel(lower)),
-        "transitions": (msg.transitions, np.ravel(model["transitions"])),
+        "transitions": (np.ravel(rt.dense_transitions(msg)), np.ravel(model["transitions"])),
         "end_probabilities": (msg.end_probabilities, model["end_probabilities"]),
         "duration_counts": (msg.duration_counts, model["duration_counts"]),
         "duration_means": (msg.duration_means, model["duration_means"]),

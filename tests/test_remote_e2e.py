@@ -105,7 +105,9 @@ def model_message(m, revision=None, model_id=None):
         dimension_names=list(m["dimension_names"]), distance_threshold=m["lambda"],
         covariance_regularizer=m["gamma"], priors=list(m["priors"]),
         initial=list(m["initial"]), means=[x for mu in m["means"] for x in mu],
-        covariances=cov, transitions=[x for row in m["transitions"] for x in row],
+        covariances=cov, **dict(zip(
+            ("transition_from", "transition_to", "transition_probabilities"),
+            rt.sparse_transitions(m["transitions"]))),
         end_probabilities=list(m["end_probabilities"]),
         duration_counts=list(m["duration_counts"]),
         duration_means=list(m["duration_means"]),
@@ -485,7 +487,12 @@ def test_invalid_models_and_commands_are_refused(domain_id, hotstab_model):
             "absurd K": variant(lambda m: setattr(m, "priors", [1e-6] * 100_000)),
             "K beyond max_states": variant(lambda m: _grow(m, 600)),
             "wrong joints": variant(lambda m: setattr(m, "dimension_names", RIGHT)),
-            "rows do not sum to 1": variant(lambda m: m.transitions.__setitem__(1, 5.0)),
+            "rows do not sum to 1": variant(
+                lambda m: m.transition_probabilities.__setitem__(0, 0.5)),
+            "transition index >= K": variant(lambda m: m.transition_to.__setitem__(0, k)),
+            "duplicate transition": variant(lambda m: (m.transition_from.insert(0, m.transition_from[0]),
+                                                        m.transition_to.insert(0, m.transition_to[0]),
+                                                        m.transition_probabilities.insert(0, 0.5))),
             "older revision": variant(lambda m: None, revision=10),
         }
         assert k < 600
@@ -555,7 +562,7 @@ def _grow(m, k):
     trans = np.zeros((k, k))
     for i in range(k - 1):
         trans[i, i + 1] = 1.0
-    m.transitions = trans.ravel().tolist()
+    rt.set_transitions(m, trans)
     m.end_probabilities = [0.0] * (k - 1) + [1.0]
     m.duration_counts = [1] * k
     m.duration_means = [10.0] * k

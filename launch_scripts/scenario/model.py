@@ -88,9 +88,17 @@ class Model:
         for i in range(k):
             covs[i][rows, cols] = packed[i * tri:(i + 1) * tri]
             covs[i] = covs[i] + np.tril(covs[i], -1).T
+        # Sparse transitions: the non-zero a_ij as (from, to, probability).
+        trans = np.zeros((k, k))
+        frm, to, p = (list(get(f)) for f in
+                      ("transition_from", "transition_to", "transition_probabilities"))
+        if not len(frm) == len(to) == len(p) or any(i >= k for i in frm + to):
+            raise ValueError(f"transitions: {len(frm)}/{len(to)}/{len(p)} entries, "
+                             f"indices must be < {k}")
+        trans[frm, to] = p
         return cls(model_id=get("model_id"), revision=get("revision"), dt=get("dt"),
                    names=names, priors=get("priors"), initial=get("initial"),
-                   means=get("means"), covs=covs, transitions=get("transitions"),
+                   means=get("means"), covs=covs, transitions=trans,
                    end_probabilities=get("end_probabilities"),
                    duration_means=get("duration_means"),
                    duration_variances=get("duration_variances"),

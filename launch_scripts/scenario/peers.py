@@ -206,13 +206,21 @@ def invalid_models(valid):
         m.covariances = cov
 
     def self_loop(m):
-        tr = [0.0] * (k * k)
-        for i in range(k):
-            tr[i * k + i] = 1.0
-        m.transitions = tr
+        m.transition_from = list(range(k))
+        m.transition_to = list(range(k))
+        m.transition_probabilities = [1.0] * k
 
     def bad_rows(m):
-        m.transitions = [2.0] * (k * k)
+        m.transition_probabilities = [0.5 * p for p in m.transition_probabilities]
+
+    def bad_index(m):
+        m.transition_to = list(m.transition_to)
+        m.transition_to[0] = k
+
+    def unsorted(m):
+        m.transition_from = list(reversed(m.transition_from))
+        m.transition_to = list(reversed(m.transition_to))
+        m.transition_probabilities = list(reversed(m.transition_probabilities))
 
     def wrong_names(m):
         m.dimension_names = [f"other_j{i}" for i in range(d)]
@@ -229,14 +237,15 @@ def invalid_models(valid):
         m.priors = p
 
     def empty(m):
-        for f in ("priors", "initial", "means", "covariances", "transitions",
-                  "end_probabilities", "duration_counts", "duration_means",
+        for f in ("priors", "initial", "means", "covariances", "transition_from",
+                  "transition_to", "transition_probabilities", "end_probabilities", "duration_counts", "duration_means",
                   "duration_variances"):
             setattr(m, f, [])
 
     return [variant(*v) for v in (
         ("NaN in a mean", nan_mean), ("covariance not positive definite", not_spd),
         ("self-transitions", self_loop), ("transition rows that do not sum to 1", bad_rows),
+        ("a transition index >= K", bad_index), ("transitions not sorted", unsorted),
         ("unknown joint names", wrong_names), ("means of the wrong length", short),
         ("dt = 0", zero_dt), ("negative prior", negative_prior), ("no states", empty))]
 

@@ -235,11 +235,18 @@ def message_matches_file(msg, model, what):
              for cov in model["covariances"]]
     for field, want in [("priors", model["priors"]), ("means", flat(model["means"])),
                         ("covariances", flat(lower)),
-                        ("transitions", flat(model["transitions"])),
                         ("end_probabilities", model["end_probabilities"]),
                         ("duration_means", model["duration_means"])]:
         got = [float(x) for x in msg[field]]
         assert got == [float(x) for x in want], f"{what}: {field} differs"
+    # The transitions travel sparse: the non-zero a_ij, row-major.
+    want = [(i, j, float(p)) for i, row in enumerate(model["transitions"])
+            for j, p in enumerate(row) if p != 0]
+    got = [(int(i), int(j), float(p)) for i, j, p in zip(
+        msg["transition_from"], msg["transition_to"], msg["transition_probabilities"])]
+    assert len(msg["transition_from"]) == len(msg["transition_to"]) \
+        == len(msg["transition_probabilities"]), f"{what}: sparse transition lengths"
+    assert got == want, f"{what}: transitions differ"
 
 
 # ------------------------------------------------------------------- checks

@@ -155,12 +155,47 @@ class HsmmModel(IdlStruct, typename="hsmm_msgs::msg::dds_::HsmmModel_"):
     initial: t.sequence[t.float64] = field(default_factory=list)
     means: t.sequence[t.float64] = field(default_factory=list)
     covariances: t.sequence[t.float64] = field(default_factory=list)
-    transitions: t.sequence[t.float64] = field(default_factory=list)
+    transition_from: t.sequence[t.uint32] = field(default_factory=list)
+    transition_to: t.sequence[t.uint32] = field(default_factory=list)
+    transition_probabilities: t.sequence[t.float64] = field(default_factory=list)
     end_probabilities: t.sequence[t.float64] = field(default_factory=list)
     duration_counts: t.sequence[t.uint64] = field(default_factory=list)
     duration_means: t.sequence[t.float64] = field(default_factory=list)
     duration_variances: t.sequence[t.float64] = field(default_factory=list)
     goal_names: t.sequence[str] = field(default_factory=list)
+
+
+def sparse_transitions(dense):
+    """The message's `(transition_from, transition_to, transition_probabilities)`
+    of a K×K transition matrix (nested lists or an array): its non-zero a_ij in
+    row-major order, as `msgs::convert` sends them."""
+    frm, to, p = [], [], []
+    for i, row in enumerate(dense):
+        for j, a in enumerate(row):
+            if a != 0.0:
+                frm.append(i)
+                to.append(j)
+                p.append(float(a))
+    return frm, to, p
+
+
+def set_transitions(msg, dense):
+    """Sets the sparse transitions of an HsmmModel `msg` from a K×K matrix."""
+    msg.transition_from, msg.transition_to, msg.transition_probabilities = \
+        sparse_transitions(dense)
+    return msg
+
+
+def dense_transitions(msg):
+    """The K×K transition matrix (nested lists; K = len(priors)) of an HsmmModel
+    sample or of a dict with its field names; no validation beyond the indexing."""
+    get = msg.get if isinstance(msg, dict) else (lambda f: getattr(msg, f))
+    k = len(get("priors"))
+    a = [[0.0] * k for _ in range(k)]
+    for i, j, p in zip(get("transition_from"), get("transition_to"),
+                       get("transition_probabilities")):
+        a[i][j] = float(p)
+    return a
 
 
 @dataclass
