@@ -59,7 +59,7 @@ pub enum ConvertError {
     },
     /// A transition entry whose pair `(i, j)` does not come after the previous
     /// entry's: the pairs must be strictly increasing (sorted, no pair twice).
-    #[error("transition_from/transition_to[{index}] is ({from}, {to}), {} ({prev_from}, {prev_to}) at [{}]: list each a_ij once, sorted by (from, to)", if .from == .prev_from && .to == .prev_to { "the same pair as" } else { "not after" }, .index - 1)]
+    #[error("transition_from/transition_to[{index}] is ({from}, {to}), {} ({prev_from}, {prev_to}) at [{}]: list each a_ij once, sorted by (from, to)", if .from == .prev_from && .to == .prev_to { "the same pair as" } else { "not after" }, .index.saturating_sub(1))]
     TransitionOrder {
         index: usize,
         from: u32,
