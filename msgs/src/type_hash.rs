@@ -517,6 +517,20 @@ mod tests {
         }
     }
 
+    // Our own model message with the sparse transitions (issue 9), as rosidl
+    // generated it in the real-ROS 2 tier's `colcon build`
+    // (`target/ros2_ws/install/hsmm_msgs/share/hsmm_msgs/msg/HsmmModel.json`,
+    // 2026-12-15). Changing the fields of `HsmmModel.msg` changes it: then check
+    // the new value against colcon's (`tests/ros2/tier.sh -k hash`) and pin it
+    // here. (With the dense `float64[] transitions` it was RIHS01_9153c2cd….)
+    #[test]
+    fn hsmm_model_hash_is_rosidls() {
+        assert_eq!(
+            type_hash("hsmm_msgs/msg/HsmmModel").unwrap(),
+            "RIHS01_6e59a3fba53d68ce09b32961f949468bd14db0c13cca8d88443ffce4ca2ea8a9"
+        );
+    }
+
     #[test]
     fn hashed_form_is_rosidl_json() {
         assert_eq!(
