@@ -285,6 +285,20 @@ impl Emissions {
     }
 }
 
+/// A [`ForwardFilter`] without the borrow of its chain ([`ForwardFilter::suspend`],
+/// [`ForwardFilter::resume`]).
+#[derive(Debug, Clone, Default)]
+pub struct FilterState {
+    k: usize,
+    d_max: usize,
+    ring: Vec<f64>,
+    offset: usize,
+    active: Vec<f64>,
+    done: Vec<f64>,
+    entry: Vec<f64>,
+    log_scale: f64,
+}
+
 /// The forward table `β_t(i, r)`, advanced one step at a time.
 ///
 /// Each state's row is a ring buffer, so that moving every stay one step closer
@@ -363,6 +377,39 @@ impl<'c> ForwardFilter<'c> {
             }
         }
         Ok(Self::from_table(chain, table, vec![0.0; chain.k]))
+    }
+
+    /// The filter without its chain, to be kept where a borrow cannot be (between
+    /// calls that each advance it a little) and [`resume`](Self::resume)d on the
+    /// same chain.
+    pub fn suspend(self) -> FilterState {
+        FilterState {
+            k: self.chain.k,
+            d_max: self.chain.durations.d_max(),
+            ring: self.ring,
+            offset: self.offset,
+            active: self.active,
+            done: self.done,
+            entry: self.entry,
+            log_scale: self.log_scale,
+        }
+    }
+
+    /// A [`suspend`](Self::suspend)ed filter again, on `chain`: `None` if the
+    /// state was not made on a chain of the same `K` and `d_max`.
+    pub fn resume(chain: &'c Chain, state: FilterState) -> Option<Self> {
+        if state.k != chain.k || state.d_max != chain.durations.d_max() {
+            return None;
+        }
+        Some(Self {
+            chain,
+            ring: state.ring,
+            offset: state.offset,
+            active: state.active,
+            done: state.done,
+            entry: state.entry,
+            log_scale: state.log_scale,
+        })
     }
 
     /// The chain the filter runs on.

@@ -10,7 +10,9 @@ use rand::Rng;
 
 use crate::duration::{sample_index, DurationSettings};
 use crate::error::GenerateError;
-use crate::forward::{argmax, check_distribution, Chain, Emissions, ForwardFilter, Situation};
+use crate::forward::{
+    argmax, check_distribution, Chain, Emissions, FilterState, ForwardFilter, Situation,
+};
 use crate::model::Model;
 
 /// Where a generated sequence starts.
@@ -37,6 +39,26 @@ pub struct Generator {
     emissions: Emissions,
     initial: Vec<f64>,
     priors: Vec<f64>,
+}
+
+/// A situation estimate in progress ([`Generator::situation_start`]): the
+/// forward filter over the samples pushed so far, without a borrow of the
+/// generator.
+#[derive(Debug, Clone)]
+pub struct SituationEstimate {
+    filter: FilterState,
+    /// Scratch: the log-likelihoods of one sample.
+    log_lik: Vec<f64>,
+    weight: f64,
+    samples: usize,
+    restarted_at: usize,
+}
+
+impl SituationEstimate {
+    /// The samples pushed so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
 }
 
 impl Generator {
@@ -85,48 +107,94 @@ impl Generator {
         window: &[S],
         weight: f64,
     ) -> Result<Situation, GenerateError> {
+        let mut estimate = self.situation_start(weight)?;
+        for sample in window {
+            self.situation_push(&mut estimate, sample.as_ref())?;
+        }
+        self.situation_finish(&estimate)
+    }
+
+    /// [`situation_tempered`](Self::situation_tempered) one sample at a time, so
+    /// that a caller with a time budget can spread a window over several calls:
+    /// start here, [`situation_push`](Self::situation_push) each sample (oldest
+    /// first, `O(K·d_max + K²)` each), then
+    /// [`situation_finish`](Self::situation_finish). The same generator
+    /// throughout; the result is the same as `situation_tempered`'s, bit for bit.
+    pub fn situation_start(&self, weight: f64) -> Result<SituationEstimate, GenerateError> {
         if !(weight > 0.0 && weight <= 1.0) {
             return Err(GenerateError::BadObservation {
                 index: 0,
                 reason: format!("evidence weight {weight}: use a number in (0, 1]"),
             });
         }
-        if window.is_empty() {
+        Ok(SituationEstimate {
+            filter: ForwardFilter::stationary(&self.chain, &self.priors)?.suspend(),
+            log_lik: vec![0.0; self.state_count()],
+            weight,
+            samples: 0,
+            restarted_at: 0,
+        })
+    }
+
+    /// The next sample of the window into `estimate` (see
+    /// [`situation_start`](Self::situation_start)). After an error the estimate
+    /// is of no further use.
+    pub fn situation_push(
+        &self,
+        estimate: &mut SituationEstimate,
+        x: &[f64],
+    ) -> Result<(), GenerateError> {
+        let index = estimate.samples;
+        let d = self.emissions.dimension();
+        if x.len() != d {
+            return Err(GenerateError::BadObservation {
+                index,
+                reason: format!("{} values, the model has {d} dimensions", x.len()),
+            });
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(GenerateError::BadObservation {
+                index,
+                reason: "not a finite number".into(),
+            });
+        }
+        let mut filter = ForwardFilter::resume(&self.chain, std::mem::take(&mut estimate.filter))
+            .ok_or_else(|| {
+            GenerateError::BadStartDistribution("an estimate of another model".into())
+        })?;
+        let log_lik = &mut estimate.log_lik;
+        self.emissions.log_likelihoods(x, log_lik);
+        if estimate.weight != 1.0 {
+            let weight = estimate.weight;
+            log_lik.iter_mut().for_each(|l| *l *= weight);
+        }
+        if index > 0 {
+            filter.advance();
+        }
+        if filter.observe(log_lik).is_err() {
+            filter = ForwardFilter::stationary(&self.chain, &self.priors)?;
+            filter
+                .observe(log_lik)
+                .map_err(|_| GenerateError::ImpossibleObservation { index })?;
+            estimate.restarted_at = index;
+        }
+        estimate.filter = filter.suspend();
+        estimate.samples += 1;
+        Ok(())
+    }
+
+    /// The situation at the last sample pushed into `estimate`.
+    pub fn situation_finish(
+        &self,
+        estimate: &SituationEstimate,
+    ) -> Result<Situation, GenerateError> {
+        if estimate.samples == 0 {
             return Err(GenerateError::NoObservations);
         }
-        let d = self.emissions.dimension();
-        let mut log_lik = vec![0.0; self.state_count()];
-        let mut filter = ForwardFilter::stationary(&self.chain, &self.priors)?;
-        let mut restarted_at = 0;
-        for (index, sample) in window.iter().enumerate() {
-            let x = sample.as_ref();
-            if x.len() != d {
-                return Err(GenerateError::BadObservation {
-                    index,
-                    reason: format!("{} values, the model has {d} dimensions", x.len()),
-                });
-            }
-            if x.iter().any(|v| !v.is_finite()) {
-                return Err(GenerateError::BadObservation {
-                    index,
-                    reason: "not a finite number".into(),
-                });
-            }
-            self.emissions.log_likelihoods(x, &mut log_lik);
-            if weight != 1.0 {
-                log_lik.iter_mut().for_each(|l| *l *= weight);
-            }
-            if index > 0 {
-                filter.advance();
-            }
-            if filter.observe(&log_lik).is_err() {
-                filter = ForwardFilter::stationary(&self.chain, &self.priors)?;
-                filter
-                    .observe(&log_lik)
-                    .map_err(|_| GenerateError::ImpossibleObservation { index })?;
-                restarted_at = index;
-            }
-        }
+        let filter =
+            ForwardFilter::resume(&self.chain, estimate.filter.clone()).ok_or_else(|| {
+                GenerateError::BadStartDistribution("an estimate of another model".into())
+            })?;
         let state_probabilities = filter.occupation();
         Ok(Situation {
             table: filter.table(),
@@ -134,7 +202,7 @@ impl Generator {
             d_max: self.chain.durations().d_max(),
             most_likely_state: argmax(&state_probabilities),
             state_probabilities,
-            restarted_at,
+            restarted_at: estimate.restarted_at,
         })
     }
 

@@ -324,3 +324,56 @@ fn deterministic_generation_does_not_flicker_on_near_ties() {
         assert!(seen.insert(*s), "state {s} entered twice: {r:?}");
     }
 }
+
+/// The situation estimated one sample at a time, suspended between samples
+/// (`situation_start` / `situation_push` / `situation_finish`, what the remote
+/// spreads over its control ticks), is the window's at once, bit for bit; an
+/// estimate is refused by a generator of another size.
+#[test]
+fn a_situation_estimated_sample_by_sample_is_the_same() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..20 {
+        let model = common::random_model(&mut rng, 6, 2);
+        let g = Generator::new(&model, DurationSettings::default()).unwrap();
+        let window: Vec<[f64; 2]> = (0..12)
+            .map(|_| {
+                [
+                    rand::Rng::random::<f64>(&mut rng) - 0.5,
+                    rand::Rng::random::<f64>(&mut rng) - 0.5,
+                ]
+            })
+            .collect();
+        for weight in [1.0, 0.3] {
+            let whole = g.situation_tempered(&window, weight).unwrap();
+            let mut estimate = g.situation_start(weight).unwrap();
+            for x in &window {
+                let copy = estimate.clone();
+                g.situation_push(&mut estimate, x).unwrap();
+                assert_eq!(estimate.samples(), copy.samples() + 1);
+            }
+            let parts = g.situation_finish(&estimate).unwrap();
+            assert_eq!(parts.table, whole.table);
+            assert_eq!(parts.done, whole.done);
+            assert_eq!(parts.state_probabilities, whole.state_probabilities);
+            assert_eq!(parts.most_likely_state, whole.most_likely_state);
+            assert_eq!(parts.restarted_at, whole.restarted_at);
+        }
+    }
+    let g = Generator::new(
+        &common::random_model(&mut rng, 6, 2),
+        DurationSettings::default(),
+    )
+    .unwrap();
+    let other = Generator::new(
+        &common::random_model(&mut rng, 4, 2),
+        DurationSettings::default(),
+    )
+    .unwrap();
+    let mut estimate = g.situation_start(1.0).unwrap();
+    assert!(other.situation_push(&mut estimate, &[0.0, 0.0]).is_err());
+    assert!(matches!(
+        g.situation_finish(&g.situation_start(1.0).unwrap()),
+        Err(GenerateError::NoObservations)
+    ));
+    assert!(g.situation_start(0.0).is_err());
+}
