@@ -175,7 +175,12 @@ pub fn goal_posterior(
         return Err(PlanError::NoSamples);
     }
     let situation = model.generator.situation_tempered(window, weight)?;
-    let ends = model.situation_goals(&situation);
+    Ok(posterior_of(model, &situation))
+}
+
+/// [`goal_posterior`] of a situation already estimated.
+pub fn posterior_of(model: &PreparedModel, situation: &hsmm::Situation) -> Vec<(usize, f64)> {
+    let ends = model.situation_goals(situation);
     let total: f64 = ends.iter().map(|(_, p)| p.max(0.0)).sum();
     let scale = if total > 0.0 && total.is_finite() {
         1.0 / total
@@ -195,7 +200,7 @@ pub fn goal_posterior(
     }
     let mut goals: Vec<(usize, f64)> = places.into_values().map(|(p, g, _)| (g, p)).collect();
     goals.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    Ok(goals)
+    goals
 }
 
 /// The most probable goals that together reach `confidence` (at most

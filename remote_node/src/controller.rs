@@ -36,7 +36,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
 
-use crate::autonomy::{goal_posterior, GoalBelief, GoalRequest, GoalSource, Plan, PlanError};
+use crate::autonomy::{posterior_of, GoalBelief, GoalRequest, GoalSource, Plan, PlanError};
 use crate::config::{CommandMode, ResumePolicy, Settings};
 use crate::feedback::{pick, History, InputError};
 use crate::limits::Reference;
@@ -109,6 +109,20 @@ struct TeleopTarget {
     has_velocity: bool,
 }
 
+/// The goal belief of teleop being estimated, a few samples a control tick: the
+/// forward variable over the goal window costs `O(K·d_max + K²)` a sample (16 ms
+/// of CPU for the 26 samples of a K = 35 model in a debug build, more than a
+/// control period), so it is spread over the ticks of a status period.
+#[derive(Debug)]
+struct BeliefJob {
+    /// The model it was started with (dropped if another is in use).
+    model: std::sync::Arc<crate::PreparedModel>,
+    window: Vec<Vec<f64>>,
+    estimate: hsmm::SituationEstimate,
+    /// Samples pushed at each tick.
+    per_tick: usize,
+}
+
 /// The remote node's logic (module docs).
 #[derive(Debug)]
 pub struct RemoteController {
@@ -129,6 +143,7 @@ pub struct RemoteController {
     plan: Option<Plan>,
     goal_request: Option<usize>,
     belief: Option<GoalBelief>,
+    belief_job: Option<BeliefJob>,
     next_tick: Nanos,
     next_status: Nanos,
     /// Held by the user (`~/hold`) until `~/release`.
@@ -165,6 +180,7 @@ impl RemoteController {
             teleop_target: None,
             plan: None,
             belief: None,
+            belief_job: None,
             next_tick: now,
             next_status: now,
             held: false,
@@ -508,7 +524,9 @@ impl RemoteController {
             // Later than MAX_CATCH_UP periods: let the reference lag, do not burst.
             self.next_tick = now + self.settings.period;
         }
-        self.tick(now, periods)
+        let command = self.tick(now, periods);
+        self.advance_belief();
+        command
     }
 
     /// How many control periods a tick at `now` integrates: 0 when none is due,
@@ -524,7 +542,9 @@ impl RemoteController {
     }
 
     /// A status report, if one is due at `now` (the status period elapsed, or the
-    /// mode changed).
+    /// mode changed). In teleop a periodic report starts the next estimate of
+    /// the goal belief, which the ticks of the status period that follows carry
+    /// out a few samples at a time (the report after shows it).
     pub fn poll_status(&mut self, now: Nanos) -> Option<Status> {
         let periodic = now >= self.next_status;
         if !periodic && !self.status_due_to_change {
@@ -535,8 +555,8 @@ impl RemoteController {
             if self.next_status <= now {
                 self.next_status = now + self.settings.status_period;
             }
-            if self.mode == Mode::Teleop {
-                self.update_belief();
+            if self.mode == Mode::Teleop && self.belief_job.is_none() {
+                self.start_belief();
             }
         }
         self.status_due_to_change = false;
@@ -900,16 +920,67 @@ impl RemoteController {
 
     /// In teleop: the goal the operator heads for — requested, the operator's
     /// intent, or inferred from the arm's own motion (the goal posterior over
-    /// `goal_window`, as an autonomous phase would see it).
-    fn update_belief(&mut self) {
+    /// `goal_window`, as an autonomous phase would see it). Started at a status
+    /// report, estimated over the next ticks ([`BeliefJob`]): the following
+    /// report shows it.
+    fn start_belief(&mut self) {
         let Some(model) = self.models.current().cloned() else {
             return;
         };
         let window = self.window(&model, secs_to_nanos(self.settings.goal_window));
-        let Ok(posterior) = goal_posterior(&model, &window, self.settings.goal_evidence_weight)
+        if window.is_empty() {
+            return;
+        }
+        let Ok(estimate) = model
+            .generator
+            .situation_start(self.settings.goal_evidence_weight)
         else {
             return;
         };
+        // The window is at most a third of max_loop_work; done in the ticks of
+        // one status period.
+        let ticks = (self.settings.status_period / self.settings.period.max(1)).max(1) as usize;
+        let per_tick = window.len().div_ceil(ticks).max(1);
+        self.belief_job = Some(BeliefJob {
+            model,
+            window,
+            estimate,
+            per_tick,
+        });
+    }
+
+    /// The next samples of the belief being estimated, and the belief once they
+    /// are all in; dropped outside teleop or when another model is in use.
+    fn advance_belief(&mut self) {
+        let Some(mut job) = self.belief_job.take() else {
+            return;
+        };
+        let current = self.models.current();
+        if self.mode != Mode::Teleop
+            || !current.is_some_and(|m| std::sync::Arc::ptr_eq(m, &job.model))
+        {
+            return;
+        }
+        let from = job.estimate.samples();
+        let to = (from + job.per_tick).min(job.window.len());
+        for x in &job.window[from..to] {
+            if job
+                .model
+                .generator
+                .situation_push(&mut job.estimate, x)
+                .is_err()
+            {
+                return;
+            }
+        }
+        if to < job.window.len() {
+            self.belief_job = Some(job);
+            return;
+        }
+        let Ok(situation) = job.model.generator.situation_finish(&job.estimate) else {
+            return;
+        };
+        let posterior = posterior_of(&job.model, &situation);
         let request = match self.goal_request {
             Some(g) => GoalRequest::Explicit(g),
             None => self

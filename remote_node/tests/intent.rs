@@ -351,3 +351,36 @@ fn goals_by_name() {
     let end = baxter::mirror_joints(&mean(&model, 3));
     assert!(dist(&o.arm, &end) < 0.01);
 }
+
+/// In teleop the status shows the goal the operator heads for, inferred from
+/// the arm's motion: estimated a few samples a control tick (not all at the
+/// status report), it is in the reports that follow.
+#[test]
+fn the_teleop_belief_is_reported_while_the_link_is_up() {
+    let model = small_model(1);
+    for goal in [2usize, 3] {
+        let o = run(
+            &RemoteParams::default(),
+            mean(&model, goal),
+            &frame(None, "small"),
+            3_000,
+            3_000,
+        );
+        assert_eq!(o.c.mode(), Mode::Teleop);
+        let last = o.statuses.last().unwrap();
+        let belief = last.goal.expect("a belief in teleop");
+        assert_eq!(
+            (belief.state, belief.source),
+            (goal, GoalSource::Inferred),
+            "{last:?}"
+        );
+        // Every report from the second on carries one.
+        let reported = o
+            .statuses
+            .iter()
+            .skip(2)
+            .filter(|s| s.goal.is_some())
+            .count();
+        assert_eq!(reported, o.statuses.len() - 2);
+    }
+}
