@@ -46,6 +46,9 @@ pub enum ModelError {
     /// A scalar that must be positive is not.
     #[error("{field} must be positive, found {value}")]
     NotPositive { field: &'static str, value: f64 },
+    /// A weight that may be zero (off) is negative or not finite.
+    #[error("{field} must be a finite number >= 0 (0: off), found {value}")]
+    NegativeWeight { field: &'static str, value: f64 },
     /// A value that must not be negative is.
     #[error("{field} of state {state} is negative ({value})")]
     Negative {
@@ -78,6 +81,12 @@ pub enum ModelError {
     /// A covariance that is not positive definite (Cholesky failed).
     #[error("covariance of state {state} is not positive definite")]
     NotPositiveDefinite { state: usize },
+    /// A field that must be there (or must not be), given another one.
+    #[error("{field}: {reason}")]
+    Requires {
+        field: &'static str,
+        reason: &'static str,
+    },
     /// The learning statistics disagree with the probabilities or are impossible.
     #[error("{field}{} disagrees with the learning statistics", state_suffix(*.state))]
     Inconsistent {
@@ -102,6 +111,9 @@ pub enum LearnError {
     /// `λ`, `γ` or `dt` is not a finite positive number.
     #[error("{name} must be a finite positive number, found {value}")]
     BadParameter { name: &'static str, value: f64 },
+    /// A weight that may be zero (off) is negative or not finite.
+    #[error("{name} must be a finite number >= 0 (0: off), found {value}")]
+    NegativeParameter { name: &'static str, value: f64 },
     /// No dimension names, or an empty or repeated one.
     #[error("bad dimension names: {0}")]
     BadDimensions(String),

@@ -18,7 +18,9 @@
 //! meant only for sampling. A model learned with the rest-aware extension
 //! ([`crate::rest`]) also has `"rest": {"lambda", "enter_speed", "leave_speed",
 //! "time_constant"}` and `"state_kinds": [K of "start" | "motion" | "rest"]`
-//! (together, and only with the statistics). `"goal_names": [K]` (optional, `""`
+//! (together, and only with the statistics); with progress-aware assignment
+//! (`rest.progress_beta` > 0, absent when 0) also `"progress_means": [K]`, each
+//! state's mean progress `p̄_i` in seconds. `"goal_names": [K]` (optional, `""`
 //! for an unnamed state) names end states. Reading a file always validates the model: a file that
 //! parses but describes an invalid model is an error naming the field and state.
 
@@ -68,6 +70,8 @@ pub struct ModelFile {
     rest: Option<RestParams>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     state_kinds: Option<Vec<StateKind>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    progress_means: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     goal_names: Vec<String>,
 }
@@ -127,11 +131,19 @@ impl TryFrom<ModelFile> for Model {
             .map_err(|e| e.to_string())?;
         let transitions =
             matrix("transitions", None, &f.transitions, k).map_err(|e| e.to_string())?;
+        let progress_given = f.progress_means.is_some();
         let rest = match (f.rest, f.state_kinds) {
             (None, None) => None,
-            (Some(params), Some(kinds)) => Some(RestStatistics { params, kinds }),
+            (Some(params), Some(kinds)) => Some(RestStatistics {
+                params,
+                kinds,
+                progress_means: f.progress_means,
+            }),
             _ => return Err("rest and state_kinds must be given together or not at all".into()),
         };
+        if rest.is_none() && progress_given {
+            return Err("progress_means belongs to rest-aware learning: it needs rest (with progress_beta) and state_kinds".into());
+        }
         if rest.is_some() && f.state_counts.is_none() {
             return Err("rest and state_kinds are learning statistics: they need state_counts, start_counts, transition_counts, duration_m2 and end_counts".into());
         }
@@ -223,6 +235,10 @@ impl From<Model> for ModelFile {
                 .as_ref()
                 .and_then(|s| s.rest.as_ref())
                 .map(|r| r.params),
+            progress_means: stats
+                .as_ref()
+                .and_then(|s| s.rest.as_ref())
+                .and_then(|r| r.progress_means.clone()),
             state_kinds: stats.and_then(|s| s.rest).map(|r| r.kinds),
             goal_names: m.goal_names,
         }

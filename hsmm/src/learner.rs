@@ -101,6 +101,9 @@ struct State {
     /// What the arm was doing when the state was opened (always `Motion` without
     /// the rest-aware extension).
     kind: StateKind,
+    /// `p̄_i`: mean progress of the state's samples (progress-aware assignment,
+    /// [`RestParams::progress_beta`]; 0 when it is off).
+    progress_mean: f64,
 }
 
 /// The run in progress within the current demonstration.
@@ -181,6 +184,11 @@ pub struct OnlineLearner {
     scratch: Vec<f64>,
     /// Labels samples when the rest-aware extension is on.
     rest: Option<RestDetector>,
+    /// `p`: seconds since the current motion began (progress-aware assignment).
+    progress: f64,
+    /// The kind of the previous sample of this demonstration (`None` before its
+    /// first sample).
+    previous_kind: Option<StateKind>,
 }
 
 impl OnlineLearner {
@@ -211,6 +219,8 @@ impl OnlineLearner {
             last_end: None,
             scratch: vec![0.0; d],
             rest: params.rest.map(|r| RestDetector::new(r, dt, d)),
+            progress: 0.0,
+            previous_kind: None,
         })
     }
 
@@ -245,6 +255,7 @@ impl OnlineLearner {
         if let Some(rest) = &stats.rest {
             params = params.with_rest(rest.params);
         }
+        let progress_means = stats.rest.as_ref().and_then(|r| r.progress_means.as_ref());
         let mut learner = Self::new(params, model.dimension_names.clone(), model.dt)?;
         learner.model_id = model.model_id.clone();
         learner.revision = model.revision;
@@ -263,6 +274,7 @@ impl OnlineLearner {
                     .rest
                     .as_ref()
                     .map_or(StateKind::Motion, |r| r.kinds[i]),
+                progress_mean: progress_means.map_or(0.0, |p| p[i]),
             })
             .collect();
         Ok(learner)
@@ -308,6 +320,7 @@ impl OnlineLearner {
     pub fn begin_demonstration(&mut self) {
         self.end_demonstration();
         self.demonstration = Some(None);
+        self.previous_kind = None;
         if let Some(rest) = &mut self.rest {
             rest.begin();
         }
@@ -452,6 +465,9 @@ impl OnlineLearner {
                 rest: self.params.rest.map(|params| RestStatistics {
                     params,
                     kinds: self.states.iter().map(|s| s.kind).collect(),
+                    progress_means: params
+                        .progress()
+                        .then(|| self.states.iter().map(|s| s.progress_mean).collect()),
                 }),
             }),
         })
@@ -476,7 +492,9 @@ impl OnlineLearner {
 
     /// Step 1: DP-means assignment and the MAP update of the assigned Gaussian.
     /// With the rest-aware extension, only states of the sample's own kind are
-    /// candidates, and rest states use `λ_rest` ([`crate::rest`]).
+    /// candidates, and rest states use `λ_rest` ([`crate::rest`]); with
+    /// progress-aware assignment, motion samples are compared with motion states
+    /// on `ξ = [q, β·p]`.
     fn assign(&mut self, x: &[f64]) -> Assignment {
         let (kind, lambda) = match &mut self.rest {
             None => (StateKind::Motion, self.params.lambda),
@@ -489,10 +507,12 @@ impl OnlineLearner {
                 (kind, lambda)
             }
         };
-        let best = self.nearest(x, Some(kind));
+        let progress = self.advance_progress(kind);
+        let p = progress.unwrap_or(0.0);
+        let best = self.nearest(x, Some(kind), progress);
         if let Some((q, d2)) = best {
             if d2.sqrt() <= lambda {
-                self.update_state(q, x);
+                self.update_state(q, x, p);
                 let merged = self.merge_near(q);
                 return Assignment {
                     state: merged.map_or(q, |m| m.map(q)),
@@ -506,9 +526,9 @@ impl OnlineLearner {
         if self.states.len() >= self.params.max_states {
             // At the cap: the nearest state of the same kind, or of any kind.
             let (q, _) = best
-                .or_else(|| self.nearest(x, None))
+                .or_else(|| self.nearest(x, None, progress))
                 .expect("a capped learner has states");
-            self.update_state(q, x);
+            self.update_state(q, x, p);
             let merged = self.merge_near(q);
             return Assignment {
                 state: merged.map_or(q, |m| m.map(q)),
@@ -520,7 +540,7 @@ impl OnlineLearner {
         }
         // A new state is farther than λ from every state of its kind: nothing to
         // merge it with.
-        self.create_state(x, kind);
+        self.create_state(x, kind, p);
         Assignment {
             state: self.states.len() - 1,
             created: true,
@@ -532,7 +552,8 @@ impl OnlineLearner {
 
     /// With [`RestParams::merge`]: merges state `q` (just updated) with the
     /// nearest state of its kind whose mean lies within the kind's threshold and
-    /// that no transition joins to `q` (lowest index on ties).
+    /// that no transition joins to `q` (lowest index on ties). Between motion
+    /// states with progress-aware assignment, the distance is over `[μ, β·p̄]`.
     fn merge_near(&mut self, q: usize) -> Option<Merge> {
         let rest = self.params.rest.filter(|r| r.merge)?;
         let kind = self.states[q].kind;
@@ -549,7 +570,11 @@ impl OnlineLearner {
             {
                 continue;
             }
-            let d2 = (&s.mean - &self.states[q].mean).norm_squared();
+            let mut d2 = (&s.mean - &self.states[q].mean).norm_squared();
+            if kind == StateKind::Motion && rest.progress() {
+                let t = rest.progress_beta * (s.progress_mean - self.states[q].progress_mean);
+                d2 += t * t;
+            }
             if best.is_none_or(|(_, b)| d2 < b) {
                 best = Some((j, d2));
             }
@@ -568,7 +593,8 @@ impl OnlineLearner {
     /// assigned to it: `n = n_a + n_b`, `μ = μ_a + (μ_b − μ_a)·n_b/n`,
     /// `Σ = (n_a Σ_a + n_b Σ_b)/n + n_a n_b/n² (μ_b − μ_a)(μ_b − μ_a)ᵀ` (both
     /// carry the same `γI`, so it stays once), start, end and transition counts
-    /// added, and the duration statistics pooled (Chan et al.:
+    /// added, the mean progress `p̄ = (n_a p̄_a + n_b p̄_b)/n`, and the duration
+    /// statistics pooled (Chan et al.:
     /// `m = m_a + m_b`, `μ^D = μ^D_a + δ m_b/m`, `M2 = M2_a + M2_b + δ² m_a m_b/m`,
     /// `δ = μ^D_b − μ^D_a`). The lower index is kept. The two must differ, be of
     /// one kind, and no transition may join them (their runs would have been one:
@@ -598,6 +624,7 @@ impl OnlineLearner {
         let s = &mut self.states[kept];
         let (na, nb) = (s.count as f64, gone.count as f64);
         let n = na + nb;
+        s.progress_mean = (na * s.progress_mean + nb * gone.progress_mean) / n;
         let delta = &gone.mean - &s.mean;
         let d = delta.len();
         let w_outer = na * nb / (n * n);
@@ -640,19 +667,31 @@ impl OnlineLearner {
 
     /// `argmin_i ‖ξ − μ_i‖²` over the states of `kind` (all states for `None`),
     /// lowest index on ties (strict `<`). Squared distances order the same way; λ
-    /// is compared against the plain norm.
-    fn nearest(&self, x: &[f64], kind: Option<StateKind>) -> Option<(usize, f64)> {
+    /// is compared against the plain norm. `progress`: the progress `p` of a
+    /// motion sample with progress-aware assignment on; then a motion state's
+    /// distance also has `(β(p − p̄_i))²`.
+    fn nearest(
+        &self,
+        x: &[f64],
+        kind: Option<StateKind>,
+        progress: Option<f64>,
+    ) -> Option<(usize, f64)> {
+        let beta = self.params.rest.map_or(0.0, |r| r.progress_beta);
         let mut best: Option<(usize, f64)> = None;
         for (i, s) in self.states.iter().enumerate() {
             if kind.is_some_and(|k| k != s.kind) {
                 continue;
             }
-            let d2: f64 = s
+            let mut d2: f64 = s
                 .mean
                 .iter()
                 .zip(x)
                 .map(|(m, xi)| (xi - m) * (xi - m))
                 .sum();
+            if let (Some(p), StateKind::Motion) = (progress, s.kind) {
+                let t = beta * (p - s.progress_mean);
+                d2 += t * t;
+            }
             if best.is_none_or(|(_, b)| d2 < b) {
                 best = Some((i, d2));
             }
@@ -660,8 +699,30 @@ impl OnlineLearner {
         best
     }
 
-    /// `n = 1, μ = ξ, Σ = γI`, and a new row and column of transition counts.
-    fn create_state(&mut self, x: &[f64], kind: StateKind) {
+    /// Progress-aware assignment ([`RestParams::progress_beta`]): advances `p`
+    /// by one sample of `kind` (`0` at the first motion sample after a start or a
+    /// rest or at the start of the demonstration, `+dt` per further motion
+    /// sample) and returns it for a motion sample; `None` for other kinds, or
+    /// when it is off.
+    fn advance_progress(&mut self, kind: StateKind) -> Option<f64> {
+        if !self.params.rest.is_some_and(|r| r.progress()) {
+            return None;
+        }
+        let previous = self.previous_kind.replace(kind);
+        if kind != StateKind::Motion {
+            return None;
+        }
+        if previous == Some(StateKind::Motion) {
+            self.progress += self.dt;
+        } else {
+            self.progress = 0.0;
+        }
+        Some(self.progress)
+    }
+
+    /// `n = 1, μ = ξ, Σ = γI`, `p̄ = p`, and a new row and column of transition
+    /// counts.
+    fn create_state(&mut self, x: &[f64], kind: StateKind, progress: f64) {
         let d = x.len();
         self.states.push(State {
             count: 1,
@@ -673,6 +734,7 @@ impl OnlineLearner {
             duration_m2: 0.0,
             ends: 0,
             kind,
+            progress_mean: progress,
         });
         for row in &mut self.transition_counts {
             row.push(0);
@@ -687,10 +749,17 @@ impl OnlineLearner {
     /// With `v = ξ − μ`: `μ − μ' = −v/(n+1)` and `ξ − μ' = n·v/(n+1)`, so the update
     /// collapses to one rank-one term, `Σ' = n/(n+1)·Σ + n/(n+1)²·vvᵀ + γ/(n+1)·I`,
     /// which is what is computed (same value, fewer operations).
-    fn update_state(&mut self, q: usize, x: &[f64]) {
+    ///
+    /// With progress-aware assignment, also `p̄' = p̄ + (p − p̄)/(n+1)` (`p = 0`
+    /// for a start or rest sample).
+    fn update_state(&mut self, q: usize, x: &[f64], progress: f64) {
         let gamma = self.params.gamma;
+        let track = self.params.rest.is_some_and(|r| r.progress());
         let s = &mut self.states[q];
         let n = s.count as f64;
+        if track {
+            s.progress_mean += (progress - s.progress_mean) / (n + 1.0);
+        }
         let v = &mut self.scratch;
         for (vi, (xi, mi)) in v.iter_mut().zip(x.iter().zip(s.mean.iter())) {
             *vi = xi - mi;

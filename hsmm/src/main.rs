@@ -193,6 +193,16 @@ struct RestArgs {
     /// and that no transition joins (needs --rest-lambda).
     #[arg(long, requires = "rest_lambda")]
     rest_merge: bool,
+    /// Progress-aware assignment: motion samples are assigned on [q, B·p], p the
+    /// time since the motion began, s (rad/s for joints; 0: off; needs
+    /// --rest-lambda).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        requires = "rest_lambda"
+    )]
+    rest_progress_beta: f64,
 }
 
 #[derive(Args)]
@@ -353,7 +363,8 @@ fn run(cli: Cli) -> Result<()> {
                                 rest.rest_leave_speed,
                                 rest.rest_time_constant,
                             )?
-                            .with_merge(rest.rest_merge),
+                            .with_merge(rest.rest_merge)
+                            .with_progress(rest.rest_progress_beta)?,
                         );
                     }
                     let mut l = OnlineLearner::new(params, file.dimension_names, file.dt)

@@ -51,6 +51,9 @@ pub struct RestStatistics {
     pub params: RestParams,
     /// The kind of each state.
     pub kinds: Vec<StateKind>,
+    /// `p̄_i`, each state's mean progress (seconds since its samples' motion
+    /// began; [`RestParams::progress_beta`]): present exactly when `β > 0`.
+    pub progress_means: Option<Vec<f64>>,
 }
 
 /// A hidden semi-Markov model with Gaussian observations and Gaussian durations.
@@ -269,8 +272,48 @@ impl Model {
         check_len("end_counts", s.end_counts.len(), k)?;
         if let Some(rest) = &s.rest {
             check_len("state_kinds", rest.kinds.len(), k)?;
-            if let Err(crate::LearnError::BadParameter { name, value }) = rest.params.check() {
-                return Err(ModelError::NotPositive { field: name, value });
+            match rest.params.check() {
+                Err(crate::LearnError::BadParameter { name, value }) => {
+                    return Err(ModelError::NotPositive { field: name, value })
+                }
+                Err(crate::LearnError::NegativeParameter { name, value }) => {
+                    return Err(ModelError::NegativeWeight { field: name, value })
+                }
+                _ => {}
+            }
+            match (&rest.progress_means, rest.params.progress()) {
+                (None, false) => {}
+                (None, true) => {
+                    return Err(ModelError::Requires {
+                        field: "progress_means",
+                        reason: "missing, but rest.progress_beta > 0 needs each state's mean progress to resume",
+                    })
+                }
+                (Some(_), false) => {
+                    return Err(ModelError::Requires {
+                        field: "progress_means",
+                        reason: "given, but rest.progress_beta is 0 (progress-aware assignment off)",
+                    })
+                }
+                (Some(p), true) => {
+                    check_len("progress_means", p.len(), k)?;
+                    for (i, &value) in p.iter().enumerate() {
+                        if !value.is_finite() {
+                            return Err(ModelError::NotFinite {
+                                field: "progress_means",
+                                state: Some(i),
+                                value,
+                            });
+                        }
+                        if value < 0.0 {
+                            return Err(ModelError::Negative {
+                                field: "progress_means",
+                                state: i,
+                                value,
+                            });
+                        }
+                    }
+                }
             }
         }
         let inconsistent = |field: &'static str, state: Option<usize>| {

@@ -36,6 +36,21 @@
 //! counts, and the runs, whose set does not change: Chan et al.'s pooled
 //! Welford). Two adjacent states are never merged: their runs would have been
 //! one, which the statistics cannot recover without the samples.
+//!
+//! **Progress-aware assignment** ([`RestParams::progress_beta`] `= β`, off at 0):
+//! a motion sample is assigned on `ξ = [q, β·p]` instead of `q`, where `p` is the
+//! time in seconds since the current motion began (`p = 0` at the first sample
+//! labelled motion after a start or a rest, `+dt` per further motion sample,
+//! reset at each demonstration). Each state keeps the running mean `p̄_i` of the
+//! `p` of its samples (one number; start and rest samples count with `p = 0`, and
+//! only motion states use it). For a motion sample and a motion state the
+//! distance is `‖q − μ_i‖² + (β(p − p̄_i))²`, compared against `λ` as usual; a
+//! new motion state starts with `p̄ = p`; two motion states are merged when
+//! `‖μ_a − μ_b‖² + (β(p̄_a − p̄_b))² ≤ λ²`, and the merged `p̄` is the
+//! count-weighted mean — exact, since `p` depends only on the samples. The
+//! Gaussians stay over `q`: the model consumers see is unchanged. A demonstration
+//! that passes a place late (or early) thus keeps to its own states rather than
+//! joining another goal's that lie near in `q` (README, "Compact models").
 
 use serde::{Deserialize, Serialize};
 
@@ -82,10 +97,20 @@ pub struct RestParams {
     /// file: `false`.
     #[serde(default, skip_serializing_if = "is_false")]
     pub merge: bool,
+    /// `β`, units of the samples per second: the weight of the time since the
+    /// motion began in the assignment of motion samples (see the module
+    /// documentation); `0` (the default, and absent from a file) turns it off.
+    /// Finite and not negative.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub progress_beta: f64,
 }
 
 fn is_false(b: &bool) -> bool {
     !*b
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl RestParams {
@@ -102,6 +127,7 @@ impl RestParams {
             leave_speed,
             time_constant,
             merge: false,
+            progress_beta: 0.0,
         };
         params.check()?;
         Ok(params)
@@ -113,7 +139,21 @@ impl RestParams {
         self
     }
 
-    /// The checks of [`RestParams::new`], for values read from a file.
+    /// With progress-aware assignment of weight `beta` ([`RestParams::progress_beta`];
+    /// `0`: off). Checked: finite and not negative.
+    pub fn with_progress(mut self, beta: f64) -> Result<Self, LearnError> {
+        self.progress_beta = beta;
+        self.check()?;
+        Ok(self)
+    }
+
+    /// Whether progress-aware assignment is on (`β > 0`).
+    pub fn progress(&self) -> bool {
+        self.progress_beta > 0.0
+    }
+
+    /// The checks of [`RestParams::new`] and [`RestParams::with_progress`], for
+    /// values read from a file.
     pub fn check(&self) -> Result<(), LearnError> {
         for (name, value) in [
             ("rest.lambda", self.lambda),
@@ -129,6 +169,12 @@ impl RestParams {
             return Err(LearnError::BadParameter {
                 name: "rest.enter_speed (must be below rest.leave_speed)",
                 value: self.enter_speed,
+            });
+        }
+        if !(self.progress_beta.is_finite() && self.progress_beta >= 0.0) {
+            return Err(LearnError::NegativeParameter {
+                name: "rest.progress_beta",
+                value: self.progress_beta,
             });
         }
         Ok(())

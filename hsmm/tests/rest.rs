@@ -210,13 +210,16 @@ fn the_file_keeps_the_kinds_and_refuses_broken_ones() {
 
 proptest! {
     /// Learning in one go equals learning, saving, reloading and learning on,
-    /// bit for bit; and every sample joins a state of its own kind.
+    /// bit for bit (without and with progress-aware assignment); and every
+    /// sample joins a state of its own kind.
     #[test]
     fn resumes_exactly_and_keeps_kinds_apart(
         goals in prop::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 1..5),
         split in 0usize..5,
         steps in 60usize..150,
+        beta in prop::sample::select(vec![0.0, 0.3, 1.0]),
     ) {
+        let rest_params = || rest_params().with_progress(beta).unwrap();
         let demos: Vec<_> = goals
             .iter()
             .map(|&(x, y)| reach([0.0, 0.0], [x, y], steps, 40))
