@@ -32,6 +32,11 @@ operator_node:
       # (lambda, rest.lambda) and that no transition joins; exact (as if their
       # samples had gone to one state). README: "Compact models".
       merge: true
+      # Progress-aware assignment (rad/s; 0: off): a motion sample is assigned on
+      # [q, progress_beta * p], p the seconds since the motion began; each state keeps
+      # its samples' mean p (the Gaussians stay over q). Demonstrations of one goal
+      # then share their motion states (README: "Compact models").
+      progress_beta: 0.3
     # Cap on the number of states (the remote refuses larger models); at the cap a
     # sample joins its nearest state, with a warning.
     max_states: 512

@@ -100,7 +100,8 @@ def model(tmp_path_factory):
     hotstab.write_demonstrations(work / "demos.json", hotstab.generate(7))
     out = work / "model.json"
     subprocess.run([str(HSMM), "learn", "--demos", str(work / "demos.json"), "--lambda", "0.2",
-                    "--gamma", "1e-4", "--rest-lambda", "0.14", "--model-id", MODEL_ID,
+                    "--gamma", "1e-4", "--rest-lambda", "0.14", "--rest-progress-beta", "0.3",
+                    "--model-id", MODEL_ID,
                     "--out", str(out)], check=True)
     return out
 

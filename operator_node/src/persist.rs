@@ -95,12 +95,14 @@ pub fn check_compatible(model: &Model, settings: &Settings) -> Result<(), String
     let without_merge =
         |r: Option<hsmm::RestParams>| r.map(|r| hsmm::RestParams { merge: false, ..r });
     if without_merge(learned) != without_merge(settings.learner.rest()) {
-        let show = |r: Option<hsmm::RestParams>| match r {
+        let show = |r: Option<hsmm::RestParams>| {
+            match r {
             None => "off".to_string(),
             Some(r) => format!(
-                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}, merge {}",
-                r.lambda, r.enter_speed, r.leave_speed, r.time_constant, r.merge
+                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}, merge {}, progress_beta {}",
+                r.lambda, r.enter_speed, r.leave_speed, r.time_constant, r.merge, r.progress_beta
             ),
+        }
         };
         return Err(format!(
             "it was learned with rest-aware learning {}, the parameters rest.* say {}",
@@ -537,6 +539,18 @@ mod tests {
         });
         let e = load(&path, &other).unwrap_err();
         assert!(e.to_string().contains("rest"), "{e}");
+        // A model learned without progress-aware assignment (a file of before it
+        // existed) has no progress means: refused at the default progress_beta.
+        assert!(rest.progress(), "progress-aware assignment is the default");
+        let mut before = s.clone();
+        before.learner = s.learner.with_rest(hsmm::RestParams {
+            progress_beta: 0.0,
+            ..rest
+        });
+        save_atomic(&path, &model(&before).to_json()).unwrap();
+        let e = load(&path, &s).unwrap_err();
+        assert!(e.to_string().contains("progress_beta 0"), "{e}");
+        assert!(load(&path, &before).unwrap().is_some());
     }
 
     #[test]

@@ -46,6 +46,11 @@ pub struct Config {
     /// that no transition joins (`hsmm::RestParams::merge`).
     #[serde(rename = "rest.merge")]
     pub rest_merge: bool,
+    /// Progress-aware assignment (`hsmm::RestParams::progress_beta`): motion
+    /// samples are assigned on `[q, β·p]`, `p` the seconds since the motion
+    /// began (rad/s; 0: off).
+    #[serde(rename = "rest.progress_beta")]
+    pub rest_progress_beta: f64,
     /// Cap on the number of states; at the cap a sample goes to its nearest state
     /// (with a warning) instead of opening a new one.
     pub max_states: i64,
@@ -131,6 +136,7 @@ impl Default for Config {
             rest_leave_speed: 0.06,
             rest_time_constant: 0.05,
             rest_merge: true,
+            rest_progress_beta: 0.3,
             max_states: 512,
             model_file: "~/.ros/operator_node/model.json".into(),
             fresh: false,
@@ -505,7 +511,19 @@ impl Config {
                 ),
             )
         })?;
-        Ok(learner.with_rest(rest.with_merge(self.rest_merge)))
+        let rest = rest
+            .with_merge(self.rest_merge)
+            .with_progress(self.rest_progress_beta)
+            .map_err(|_| {
+                bad(
+                    "rest.progress_beta",
+                    format!(
+                        "{} is not a finite number >= 0 (rad/s; 0: off)",
+                        self.rest_progress_beta
+                    ),
+                )
+            })?;
+        Ok(learner.with_rest(rest))
     }
 
     /// The topic names, for remapping before validation.
@@ -552,8 +570,10 @@ mod tests {
     #[test]
     fn each_bad_value_names_its_key() {
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 16] = [
+        let cases: [(&str, Edit); 18] = [
             ("rest.lambda", |c| c.rest_lambda = 0.0),
+            ("rest.progress_beta", |c| c.rest_progress_beta = -0.1),
+            ("rest.progress_beta", |c| c.rest_progress_beta = f64::NAN),
             ("rest.time_constant", |c| c.rest_time_constant = f64::NAN),
             ("rest.enter_speed", |c| c.rest_enter_speed = 0.1),
             ("max_states", |c| c.max_states = 0),

@@ -47,6 +47,8 @@ def learner_args():
                  "--rest-time-constant", str(rest["time_constant"])]
         if rest.get("merge", False):
             args.append("--rest-merge")
+        if rest.get("progress_beta", 0) > 0:
+            args += ["--rest-progress-beta", str(rest["progress_beta"])]
     return args
 
 
