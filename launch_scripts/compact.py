@@ -1,5 +1,6 @@
 """What the operator's model generalises: compactness, sharing and precision of the
-learned HSMM on two skills, for the old default (Algorithm 1, lambda 0.04) and the
+learned HSMM on two skills, for the old default (Algorithm 1, lambda 0.04), the
+previous default (rest-aware with merging, without progress-aware assignment) and the
 operator node's current defaults (read from config/operator_node.yaml).
 
 For each skill and demonstration seed it learns the model with `hsmm learn` (the
@@ -79,14 +80,24 @@ def operator_defaults():
                  "--rest-time-constant", str(rest["time_constant"])]
         if rest.get("merge") == "true":
             args.append("--rest-merge")
+        if float(rest.get("progress_beta", "0")) > 0:
+            args += ["--rest-progress-beta", str(rest["progress_beta"])]
     return args
+
+
+def without_progress(args):
+    """`args` with progress-aware assignment off."""
+    if "--rest-progress-beta" not in args:
+        return list(args)
+    i = args.index("--rest-progress-beta")
+    return args[:i] + args[i + 2:]
 
 
 CONFIGS = {
     "Algorithm 1, lambda 0.04 (old default)": ["--lambda", "0.04", "--gamma", "1e-4"],
-    "rest-aware without merging (previous default)":
-        [a for a in operator_defaults() if a != "--rest-merge"],
-    "operator defaults (rest-aware, merging)": operator_defaults(),
+    "rest-aware with merging, without progress (previous default)":
+        without_progress(operator_defaults()),
+    "operator defaults (rest-aware, merging, progress)": operator_defaults(),
 }
 
 
@@ -179,6 +190,12 @@ def measure(hsmm, gen, per_goal, seed, config, work, reproduce=True):
     multi = [i for i in range(info["states"])
              if sum(1 for v in visits if i in v) > 1]
     zero_var = [i for i in multi if info["duration_variances"][i] == 0.0]
+    kinds = info.get("state_kinds") or ["motion"] * info["states"]
+    motion = [i for i in range(info["states"]) if kinds[i] == "motion"]
+    # Motion states only one goal's demonstrations visit: what tells the goals
+    # apart before the arm comes to rest.
+    goal_specific = [i for i in motion
+                     if len({d.receptacle for d, v in zip(demos, visits) if i in v}) == 1]
     return {
         "seed": seed, "demonstrations": len(demos), "K": info["states"],
         "start_states": len(info["start_states"]),
@@ -188,6 +205,7 @@ def measure(hsmm, gen, per_goal, seed, config, work, reproduce=True):
         "shared_zero_variance": len(zero_var),
         "end_state_error_cm": end_errors, "reproduction_error_cm": repro_errors,
         "message_bytes": message_size(model),
+        "motion_states": len(motion), "goal_specific_motion_states": len(goal_specific),
     }
 
 
@@ -230,6 +248,10 @@ def summarise(rows):
         "reproduction_error_cm_max": max(reps) if reps else None,
         "reproductions_within_1cm": f"{sum(1 for v in reps if v <= 1.0)}/{len(reps)}",
         "message_bytes_max": max(r["message_bytes"] for r in rows),
+        "motion_states_mean": float(np.mean([r["motion_states"] for r in rows])),
+        "goal_specific_motion_states_mean":
+            float(np.mean([r["goal_specific_motion_states"] for r in rows])),
+        "seeds_with_a_pair_below_0.8": [r["seed"] for r in rows if r["jaccard_min"] < 0.8 - 1e-9],
     }
 
 
@@ -284,8 +306,9 @@ def write_markdown(path, report, seeds):
     lines = [f"# Compact models (seeds {seeds[0]}-{seeds[-1]})", ""]
     head = ("| skill | learner | demos | K max (mean) | start states | goals | Jaccard same goal "
             "min / mean | shared states with zero duration variance | end-state error max "
-            "(mean), cm | reproductions within 1 cm (max error) | message |")
-    lines += [head, "|" + "---|" * 10]
+            "(mean), cm | reproductions within 1 cm (max error) | message | motion states "
+            "(goal-specific), mean | seeds with a pair < 0.8 |")
+    lines += [head, "|" + "---|" * 12]
     for skill, configs in report["skills"].items():
         for name, parts in configs.items():
             for part in ("few", "many"):
@@ -298,7 +321,9 @@ def write_markdown(path, report, seeds):
                     f"{s['shared_zero_variance_max']} | {s['end_state_error_cm_max']:.2f} "
                     f"({s['end_state_error_cm_mean']:.2f}) | {s['reproductions_within_1cm']} "
                     f"({s['reproduction_error_cm_max']:.2f} cm) | "
-                    f"{s['message_bytes_max'] / 1024:.1f} KiB |")
+                    f"{s['message_bytes_max'] / 1024:.1f} KiB | "
+                    f"{s['motion_states_mean']:.1f} ({s['goal_specific_motion_states_mean']:.1f}) | "
+                    f"{', '.join(map(str, s['seeds_with_a_pair_below_0.8'])) or 'none'} |")
     if report["growth"]:
         lines += ["", "Growth (hot-stab, seed 1): demonstrations → K, message bytes", ""]
         for name, rows in report["growth"].items():

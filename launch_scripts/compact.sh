@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # What the operator's model generalises, on two skills: Algorithm 1 at the old
-# default, the rest-aware learner without merging (the previous default) and the
-# operator's defaults (config/operator_node.yaml: rest-aware, merging):
+# default, the rest-aware learner with merging but without progress-aware assignment
+# (the previous default) and the operator's defaults (config/operator_node.yaml:
+# rest-aware, merging, progress-aware assignment):
 # K, start states, goals, sharing between demonstrations of one goal, duration
 # spread, end-state and reproduction precision, message size, growth with the number
 # of demonstrations. No DDS (the learner is the node's own code, through `hsmm`).

@@ -8,18 +8,19 @@ generator, seeds 1-10:
   end state within 1 cm of the mean demonstrated end point, an LQR reproduction from
   the middle of a new demonstration finishing within 1 cm;
 * the two demonstrations of each receptacle share their states (Jaccard of the
-  state sets they were assigned to while learning: >= 0.75 for every pair, >= 0.9 on
-  average; see the README, "Compact models", for why not 0.8 everywhere). The
-  per-pair 0.75 is a regression guard on these ten seeds, not a general property:
-  on seeds 11-30 a pair goes as low as 0.40 (the mean stays >= 0.9);
+  state sets they were assigned to while learning: >= 0.8 for every pair, >= 0.9 on
+  average; with progress-aware assignment, `rest.progress_beta`: without it four of
+  the ten seeds have a pair at 0.75). The per-pair 0.8 is a regression guard on
+  these ten seeds, not a general property: on seeds 11-30 four of twenty have a
+  pair below it (the mean stays >= 0.9);
 * states visited by several demonstrations have a duration spread;
 * 60 demonstrations -> K <= 24 and the model message <= 16 KiB;
 * the second skill (reach-and-turn, four goals), same defaults: one start state,
-  four goals, precision within 1 cm, K <= 24 (seeds 1-3; on seeds 11-30 K
-  reaches 25, so this too guards against regressions only); at 60 demonstrations
-  K <= 24 and
-  the message <= 16 KiB too (with online merging, `rest.merge`: without it 30+
-  states and 17-21 KiB);
+  four goals, precision within 1 cm, K <= 26 (seeds 1-3: 22, 24, 26; it was
+  <= 24 before progress-aware assignment, which adds motion states here; a guard
+  against regressions only); at 60 demonstrations K <= 26 (26 on seed 1) and
+  the message <= 16 KiB too (13.9 KiB; with online merging, `rest.merge`:
+  without it 30+ states and 17-21 KiB);
 * merging is what makes the second skill compact: without it, more states and
   less sharing on the same demonstrations.
 
@@ -53,7 +54,7 @@ def test_six_hotstab_demonstrations_give_a_compact_shared_model(seed, work):
     assert r["K"] <= 16, r
     assert r["start_states"] == 1, r
     assert r["end_states"] >= 3, r
-    assert r["jaccard_min"] >= 0.75, r
+    assert r["jaccard_min"] >= 0.8, r
     assert r["shared_zero_variance"] == 0, r
     assert max(r["end_state_error_cm"].values()) <= 1.0, r
     assert max(r["reproduction_error_cm"].values()) <= 1.0, r
@@ -85,7 +86,7 @@ def test_the_old_default_memorises(work):
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_second_skill_with_the_same_defaults(seed, work):
     r = compact.measure(HSMM, reachturn, 3, seed, DEFAULTS, work)
-    assert r["K"] <= 24, r
+    assert r["K"] <= 26, r
     assert r["start_states"] == 1, r
     assert r["end_states"] >= 4, r
     assert max(r["end_state_error_cm"].values()) <= 1.0, r
@@ -95,7 +96,7 @@ def test_a_second_skill_with_the_same_defaults(seed, work):
 def test_the_second_skill_stays_small_at_sixty(work):
     r = compact.measure(HSMM, reachturn, 15, 1, DEFAULTS, work)
     assert r["demonstrations"] == 60
-    assert r["K"] <= 24, r
+    assert r["K"] <= 26, r
     assert r["message_bytes"] <= 16 * 1024, r
     assert max(r["reproduction_error_cm"].values()) <= 1.0, r
 
