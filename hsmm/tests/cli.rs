@@ -157,6 +157,22 @@ fn bad_input_exits_non_zero_with_one_line() {
             vec![
                 "learn",
                 "--demos",
+                d,
+                "--lambda",
+                "0.2",
+                "--gamma",
+                "1e-4",
+                "--rest-lambda",
+                "0.14",
+                "--rest-progress-beta",
+                "-0.3",
+            ],
+            "rest.progress_beta",
+        ),
+        (
+            vec![
+                "learn",
+                "--demos",
                 nan.to_str().unwrap(),
                 "--lambda",
                 "1",
