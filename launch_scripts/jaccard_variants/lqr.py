@@ -1,9 +1,13 @@
 """Exports replica models in hsmm's model format and runs compact.py's reproduction check."""
-import json, subprocess, tempfile, sys
+import json, os, subprocess, tempfile, sys
 from pathlib import Path
 from replica import *
 from cont import Cont
-HSMM = str(Path(__file__).resolve().parents[2] / "target" / "release" / "hsmm")
+from progress import Progress
+HSMM = os.environ.get("HSMM", str(Path(__file__).resolve().parents[2] / "target" / "release" / "hsmm"))
+# HSMM_MERGE_FIELD=0: leave rest.merge out of the exported model, for an hsmm built before merging
+# (reproduce does not read it)
+MERGE_FIELD = os.environ.get("HSMM_MERGE_FIELD", "1") != "0"
 KN = {START: "start", MOTION: "motion", REST: "rest"}
 def export(L, path, gamma=1e-4):
     K = len(L.mu); n = np.array(L.n, float); st = np.array(L.starts, float)
@@ -21,13 +25,14 @@ def export(L, path, gamma=1e-4):
          "end_counts": [int(x) for x in L.ends],
          "rest": {"lambda": L.rest_lam, "enter_speed": 0.03, "leave_speed": 0.06, "time_constant": 0.05, "merge": True},
          "state_kinds": [KN[k] for k in L.kind]}
+    if not MERGE_FIELD: del m["rest"]["merge"]
     json.dump(m, open(path, "w"))
-def repro(cls, v, gen, per, seeds):
+def repro(cls, v, gen, per, seeds, **kw):
     errs = []
     with tempfile.TemporaryDirectory() as t:
         p = Path(t) / "m.json"
         for seed in seeds:
-            r = evaluate(cls, gen, per, seed, v); L, demos, sets = r["L"], r["demos"], r["sets"]
+            r = evaluate(cls, gen, per, seed, v, **kw); L, demos, sets = r["L"], r["demos"], r["sets"]
             export(L, p)
             ends = [i for i in range(len(L.mu)) if L.trans[i].sum() == 0]
             fresh = gen.generate(seed + 1000, per_receptacle=1)
@@ -46,5 +51,9 @@ def repro(cls, v, gen, per, seeds):
                 errs.append(float(np.linalg.norm(kin.fk(end, "left") - truth)) * 100)
     return f"{sum(e <= 1 for e in errs)}/{len(errs)} within 1 cm, max {max(errs):.2f} cm"
 if __name__ == "__main__":
-    for name, cls, v in [("baseline", Learner, None), ("mahalanobis c4", Cont, {"c": 4, "g": 3e-4}), ("mahalanobis c5", Cont, {"c": 5, "g": 1e-4})]:
-        print(name, "hot 1-10", repro(cls, v, hotstab, 2, range(1, 11)), "| rt 1-10", repro(cls, v, reachturn, 3, range(1, 11)), flush=True)
+    rows = [("baseline", Learner, None, {}), ("mahalanobis c4", Cont, {"c": 4, "g": 3e-4}, {}), ("mahalanobis c5", Cont, {"c": 5, "g": 1e-4}, {}),
+            ("progress time beta 0.3", Progress, {"p": "time", "beta": 0.3}, {}),
+            ("progress time beta 0.3 lambda 0.25", Progress, {"p": "time", "beta": 0.3}, {"lam": 0.25})]
+    for name, cls, v, kw in rows:
+        if len(sys.argv) > 1 and not any(a in name for a in sys.argv[1:]): continue
+        print(name, "hot 1-10", repro(cls, v, hotstab, 2, range(1, 11), **kw), "| rt 1-10", repro(cls, v, reachturn, 3, range(1, 11), **kw), flush=True)

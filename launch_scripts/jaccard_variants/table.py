@@ -7,6 +7,7 @@ from hyst import Hyst
 from anchor import Anchor
 from cont import Cont
 from retract import Retract
+from progress import Progress
 
 
 class AnchorSticky(Anchor):
@@ -59,6 +60,12 @@ VARIANTS = {
  "leader + sticky + Mahalanobis continuation c 3.5": (AnchorSticky, lambda g, p, s: ({"mode": "accept", "c": 3.5}, {})),
  "excursion retraction (p→o→p run given back to p), no merging": (Retract, lambda g, p, s: ({}, {"merge": False})),
  "excursion + young-state retraction, no merging": (Retract, lambda g, p, s: ({"young": True}, {"merge": False})),
+ "progress: time since the motion began, ξ = [q, β t], β 0.3 rad/s": (Progress, lambda g, p, s: ({"p": "time", "beta": 0.3}, {})),
+ "progress: time, β 0.3 rad/s, sticky in ξ": (Progress, lambda g, p, s: ({"p": "time", "beta": 0.3, "sticky": True}, {})),
+ "progress: time, β 0.3 rad/s, λ 0.25": (Progress, lambda g, p, s: ({"p": "time", "beta": 0.3}, {"lam": 0.25})),
+ "progress: time, β 0.35 rad/s, λ 0.25": (Progress, lambda g, p, s: ({"p": "time", "beta": 0.35}, {"lam": 0.25})),
+ "progress: time, β 0.3 rad/s + Mahalanobis continuation c 4 within 1.25 λ in ξ": (Progress, lambda g, p, s: ({"p": "time", "beta": 0.3, "c": 4, "cf": 1.25}, {})),
+ "progress: joint-space arc length since the motion began, β 1.0": (Progress, lambda g, p, s: ({"p": "arc", "beta": 1.0}, {})),
 }
 
 def block(cls, fac, gen, per, seeds):
