@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 
 mod common;
-use common::reach;
+use common::{reach, remap};
 
 const GAMMA: f64 = 1e-3;
 
@@ -22,14 +22,7 @@ fn learner(lambda: f64, rest_lambda: f64, merge: bool) -> OnlineLearner {
 }
 
 fn kinds(m: &Model) -> Vec<StateKind> {
-    m.statistics
-        .as_ref()
-        .unwrap()
-        .rest
-        .as_ref()
-        .unwrap()
-        .kinds
-        .clone()
+    common::rest_statistics(m).kinds.clone()
 }
 
 /// Brute-force statistics of samples with their final labels: what a learner
@@ -94,12 +87,6 @@ fn check_against_recount(model: &Model, demos: &[Vec<Vec<f64>>], labels: &[Vec<u
             );
             assert!((stats.duration_m2[i] - m2).abs() < 1e-7, "M2 {i}");
         }
-    }
-}
-
-fn remap(labels: &mut [Vec<usize>], m: Merge) {
-    for l in labels.iter_mut().flatten() {
-        *l = m.map(*l);
     }
 }
 

@@ -7,7 +7,7 @@ use hsmm::{LearnerParams, Merge, Model, OnlineLearner, RestParams, StateKind};
 use proptest::prelude::*;
 
 mod common;
-use common::reach;
+use common::{reach, remap};
 
 const GAMMA: f64 = 1e-3;
 const DT: f64 = 0.01;
@@ -47,21 +47,8 @@ fn learn(l: &mut OnlineLearner, demos: &[Vec<Vec<f64>>]) -> (Vec<Vec<usize>>, Ve
     (labels, kinds)
 }
 
-fn remap(labels: &mut [Vec<usize>], m: Merge) {
-    for l in labels.iter_mut().flatten() {
-        *l = m.map(*l);
-    }
-}
-
 fn progress_means(m: &Model) -> Option<Vec<f64>> {
-    m.statistics
-        .as_ref()
-        .unwrap()
-        .rest
-        .as_ref()
-        .unwrap()
-        .progress_means
-        .clone()
+    common::rest_statistics(m).progress_means.clone()
 }
 
 /// The progress `p` of every sample, recomputed from the kinds alone: 0 at the

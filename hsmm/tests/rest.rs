@@ -35,14 +35,7 @@ fn learn(l: &mut OnlineLearner, demos: &[Vec<Vec<f64>>]) -> Vec<BTreeSet<usize>>
 }
 
 fn kinds(m: &Model) -> Vec<StateKind> {
-    m.statistics
-        .as_ref()
-        .unwrap()
-        .rest
-        .as_ref()
-        .unwrap()
-        .kinds
-        .clone()
+    common::rest_statistics(m).kinds.clone()
 }
 
 #[test]

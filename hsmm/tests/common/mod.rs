@@ -1,7 +1,7 @@
 //! Shared helpers of the integration tests: known models and demonstrations.
 #![allow(dead_code)]
 
-use hsmm::{LearnerParams, Model, OnlineLearner};
+use hsmm::{LearnerParams, Merge, Model, OnlineLearner, RestStatistics};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -173,4 +173,16 @@ pub fn reach(from: [f64; 2], to: [f64; 2], move_steps: usize, rest_steps: usize)
     }
     out.extend(std::iter::repeat_n(to.to_vec(), rest_steps));
     out
+}
+
+/// The rest-aware learner's statistics of a model learned with `RestParams`.
+pub fn rest_statistics(m: &Model) -> &RestStatistics {
+    m.statistics.as_ref().unwrap().rest.as_ref().unwrap()
+}
+
+/// Follows a merge in labels learned so far: every label to its index after it.
+pub fn remap(labels: &mut [Vec<usize>], m: Merge) {
+    for l in labels.iter_mut().flatten() {
+        *l = m.map(*l);
+    }
 }
