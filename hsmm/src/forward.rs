@@ -291,11 +291,22 @@ impl Emissions {
 pub struct FilterState {
     k: usize,
     d_max: usize,
+    table: Table,
+}
+
+/// What a [`ForwardFilter`] holds besides its chain.
+#[derive(Debug, Clone, Default)]
+struct Table {
+    /// `β_t(i, r)` at `[i·d_max + (offset + r − 1) mod d_max]`.
     ring: Vec<f64>,
     offset: usize,
+    /// `Σ_r β_t(i, r)`.
     active: Vec<f64>,
+    /// `ω_t(i)`: the task has ended in `i`.
     done: Vec<f64>,
+    /// `E(i)`, scratch.
     entry: Vec<f64>,
+    /// `Σ_t ln c_t`: the log of the product of the normalisers.
     log_scale: f64,
 }
 
@@ -308,17 +319,7 @@ pub struct FilterState {
 #[derive(Debug, Clone)]
 pub struct ForwardFilter<'c> {
     chain: &'c Chain,
-    /// `β_t(i, r)` at `[i·d_max + (offset + r − 1) mod d_max]`.
-    ring: Vec<f64>,
-    offset: usize,
-    /// `Σ_r β_t(i, r)`.
-    active: Vec<f64>,
-    /// `ω_t(i)`: the task has ended in `i`.
-    done: Vec<f64>,
-    /// `E(i)`, scratch.
-    entry: Vec<f64>,
-    /// `Σ_t ln c_t`: the log of the product of the normalisers.
-    log_scale: f64,
+    t: Table,
 }
 
 impl<'c> ForwardFilter<'c> {
@@ -352,12 +353,14 @@ impl<'c> ForwardFilter<'c> {
         let active = table.chunks(d_max).map(|row| row.iter().sum()).collect();
         Self {
             chain,
-            ring: table,
-            offset: 0,
-            active,
-            done,
-            entry: vec![0.0; chain.k],
-            log_scale: 0.0,
+            t: Table {
+                ring: table,
+                offset: 0,
+                active,
+                done,
+                entry: vec![0.0; chain.k],
+                log_scale: 0.0,
+            },
         }
     }
 
@@ -386,12 +389,7 @@ impl<'c> ForwardFilter<'c> {
         FilterState {
             k: self.chain.k,
             d_max: self.chain.durations.d_max(),
-            ring: self.ring,
-            offset: self.offset,
-            active: self.active,
-            done: self.done,
-            entry: self.entry,
-            log_scale: self.log_scale,
+            table: self.t,
         }
     }
 
@@ -403,12 +401,7 @@ impl<'c> ForwardFilter<'c> {
         }
         Some(Self {
             chain,
-            ring: state.ring,
-            offset: state.offset,
-            active: state.active,
-            done: state.done,
-            entry: state.entry,
-            log_scale: state.log_scale,
+            t: state.table,
         })
     }
 
@@ -425,22 +418,22 @@ impl<'c> ForwardFilter<'c> {
     /// `[i·d_max + r − 1]` (a copy).
     pub fn table(&self) -> Vec<f64> {
         let d_max = self.d_max();
-        let mut out = Vec::with_capacity(self.ring.len());
-        for row in self.ring.chunks(d_max) {
-            out.extend_from_slice(&row[self.offset..]);
-            out.extend_from_slice(&row[..self.offset]);
+        let mut out = Vec::with_capacity(self.t.ring.len());
+        for row in self.t.ring.chunks(d_max) {
+            out.extend_from_slice(&row[self.t.offset..]);
+            out.extend_from_slice(&row[..self.t.offset]);
         }
         out
     }
 
     /// `ω_t(i)` normalised like the table: the task has ended in `i`.
     pub fn done(&self) -> &[f64] {
-        &self.done
+        &self.t.done
     }
 
     /// `Σ_t ln c_t`: with it, the unnormalised `β` is `table · exp(log_scale)`.
     pub fn log_scale(&self) -> f64 {
-        self.log_scale
+        self.t.log_scale
     }
 
     /// `h_t(i) = Σ_r β_t(i, r) + ω_t(i)`, normalised: `P(q_t = i | ξ_1..t)`.
@@ -450,14 +443,14 @@ impl<'c> ForwardFilter<'c> {
 
     fn occupancy(&self, i: usize) -> f64 {
         // The running sum can drift below zero by rounding.
-        (self.active[i] + self.done[i]).max(0.0)
+        (self.t.active[i] + self.t.done[i]).max(0.0)
     }
 
     /// `β_t(i, 1)`, normalised like the table: eq. (1)'s `α_{i,t}` up to the scale.
     pub fn ending(&self) -> Vec<f64> {
         let d_max = self.d_max();
         (0..self.chain.k)
-            .map(|i| self.ring[i * d_max + self.offset])
+            .map(|i| self.t.ring[i * d_max + self.t.offset])
             .collect()
     }
 
@@ -504,7 +497,7 @@ impl<'c> ForwardFilter<'c> {
         let weights: Vec<f64> = log_likelihoods.iter().map(|l| (l - top).exp()).collect();
         // Exact row sums, not the running ones: a tiny mass carried by rounding
         // error would be blown up by a strong observation.
-        for (a, row) in self.active.iter_mut().zip(self.ring.chunks(d_max)) {
+        for (a, row) in self.t.active.iter_mut().zip(self.t.ring.chunks(d_max)) {
             *a = row.iter().sum();
         }
         let total: f64 = (0..self.chain.k)
@@ -513,13 +506,13 @@ impl<'c> ForwardFilter<'c> {
         if !(total > 0.0 && total.is_finite()) {
             return Err(GenerateError::ImpossibleObservation { index: 0 });
         }
-        for (i, row) in self.ring.chunks_mut(d_max).enumerate() {
+        for (i, row) in self.t.ring.chunks_mut(d_max).enumerate() {
             let w = weights[i] / total;
             row.iter_mut().for_each(|x| *x *= w);
-            self.done[i] *= w;
-            self.active[i] *= w;
+            self.t.done[i] *= w;
+            self.t.active[i] *= w;
         }
-        self.log_scale += top + total.ln();
+        self.t.log_scale += top + total.ln();
         Ok(())
     }
 
@@ -532,43 +525,43 @@ impl<'c> ForwardFilter<'c> {
         let (k, d_max) = (chain.k, chain.durations.d_max());
         // Stays of j that end now: τ_j of them end the task (ω), the rest enter
         // successors, E(i) = Σ_j (1 − τ_j) β_t(j, 1) a_ji.
-        self.entry.iter_mut().for_each(|e| *e = 0.0);
+        self.t.entry.iter_mut().for_each(|e| *e = 0.0);
         for j in 0..k {
-            let cell = j * d_max + self.offset;
-            let ending = self.ring[cell];
+            let cell = j * d_max + self.t.offset;
+            let ending = self.t.ring[cell];
             if ending == 0.0 {
                 continue;
             }
-            self.ring[cell] = 0.0;
-            self.active[j] -= ending;
+            self.t.ring[cell] = 0.0;
+            self.t.active[j] -= ending;
             let tau = chain.end[j];
-            self.done[j] += tau * ending;
+            self.t.done[j] += tau * ending;
             if tau < 1.0 {
                 let moving = (1.0 - tau) * ending;
-                for (e, a) in self.entry.iter_mut().zip(chain.row(j)) {
+                for (e, a) in self.t.entry.iter_mut().zip(chain.row(j)) {
                     *e += moving * a;
                 }
             }
         }
         // The emptied slot of r = 1 becomes the slot of r = d_max.
-        self.offset = (self.offset + 1) % d_max;
+        self.t.offset = (self.t.offset + 1) % d_max;
         for i in 0..k {
-            let e = self.entry[i];
+            let e = self.t.entry[i];
             if e == 0.0 {
                 continue;
             }
             let p = chain.durations.pmf(i);
-            let row = &mut self.ring[i * d_max..(i + 1) * d_max];
+            let row = &mut self.t.ring[i * d_max..(i + 1) * d_max];
             // Logical r − 1 = 0.. maps to slots offset.., then wraps to 0..offset.
-            let (tail, head) = row.split_at_mut(self.offset);
-            let split = d_max - self.offset;
+            let (tail, head) = row.split_at_mut(self.t.offset);
+            let split = d_max - self.t.offset;
             for (x, q) in head.iter_mut().zip(&p[..split]) {
                 *x += e * q;
             }
             for (x, q) in tail.iter_mut().zip(&p[split..]) {
                 *x += e * q;
             }
-            self.active[i] += e;
+            self.t.active[i] += e;
         }
     }
 }

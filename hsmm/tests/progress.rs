@@ -3,7 +3,7 @@
 //! under merging (a brute-force recount), learning resumes bit for bit, and the
 //! file refuses missing, extra, short or bad progress means.
 
-use hsmm::{LearnerParams, Merge, Model, OnlineLearner, RestParams, StateKind};
+use hsmm::{LearnerParams, Model, OnlineLearner, RestParams, StateKind};
 use proptest::prelude::*;
 
 mod common;
