@@ -158,10 +158,7 @@ impl Generator {
                 reason: "not a finite number".into(),
             });
         }
-        let mut filter = ForwardFilter::resume(&self.chain, std::mem::take(&mut estimate.filter))
-            .ok_or_else(|| {
-            GenerateError::BadStartDistribution("an estimate of another model".into())
-        })?;
+        let mut filter = self.resume(std::mem::take(&mut estimate.filter))?;
         let log_lik = &mut estimate.log_lik;
         self.emissions.log_likelihoods(x, log_lik);
         if estimate.weight != 1.0 {
@@ -183,6 +180,13 @@ impl Generator {
         Ok(())
     }
 
+    /// A situation estimate's filter again, on this generator's chain.
+    fn resume(&self, state: FilterState) -> Result<ForwardFilter<'_>, GenerateError> {
+        ForwardFilter::resume(&self.chain, state).ok_or_else(|| {
+            GenerateError::BadStartDistribution("an estimate of another model".into())
+        })
+    }
+
     /// The situation at the last sample pushed into `estimate`.
     pub fn situation_finish(
         &self,
@@ -191,10 +195,7 @@ impl Generator {
         if estimate.samples == 0 {
             return Err(GenerateError::NoObservations);
         }
-        let filter =
-            ForwardFilter::resume(&self.chain, estimate.filter.clone()).ok_or_else(|| {
-                GenerateError::BadStartDistribution("an estimate of another model".into())
-            })?;
+        let filter = self.resume(estimate.filter.clone())?;
         let state_probabilities = filter.occupation();
         Ok(Situation {
             table: filter.table(),
