@@ -17,6 +17,12 @@
 //! probability (1 when the operator's console declared it). So the heartbeat
 //! stays one small message at its rate, and the newest intent arrives with
 //! every beat. A session id therefore holds no `/` either.
+//!
+//! Without a declared goal the session part still announces the revision
+//! (issue 20): `"<session>/<revision>;<model_id>"` — the newest revision the
+//! operator has published (0 before the first), which the remote checks every
+//! model against (a revision ahead of it is not the paired operator's yet). With
+//! an intent, the intent's revision is that announcement.
 
 use crate::builtin_interfaces::Time;
 
@@ -27,6 +33,9 @@ pub struct HeartbeatFrame<'a> {
     pub session: &'a str,
     /// The model id the operator learns under, if the heartbeat names one.
     pub model_id: Option<&'a str>,
+    /// The newest revision the operator has published, if the heartbeat
+    /// announces one (`/<revision>`, or the intent's revision).
+    pub revision: Option<u64>,
     /// The operator's intent, if the heartbeat carries one; `Err` with the
     /// reason when it carries one that does not parse.
     pub intent: Option<Result<Intent, String>>,
@@ -84,13 +93,30 @@ impl<'a> HeartbeatFrame<'a> {
             Some((head, model_id)) => (head, Some(model_id)),
             None => (frame_id, None),
         };
-        let (session, intent) = match head.split_once('/') {
-            Some((session, intent)) => (session, Some(Intent::parse(intent))),
-            None => (head, None),
+        let (session, intent, revision) = match head.split_once('/') {
+            // A bare revision: announced, no intent.
+            Some((session, tail)) if !tail.contains(',') => match tail.parse() {
+                Ok(r) => (session, None, Some(r)),
+                Err(_) => (
+                    session,
+                    Some(Err(
+                        "announced revision is not a u64 (nor <revision>,<state>,<probability>)"
+                            .to_string(),
+                    )),
+                    None,
+                ),
+            },
+            Some((session, tail)) => {
+                let intent = Intent::parse(tail);
+                let revision = intent.as_ref().ok().map(|i| i.revision);
+                (session, Some(intent), revision)
+            }
+            None => (head, None, None),
         };
         Self {
             session,
             model_id,
+            revision,
             intent,
         }
     }
@@ -105,6 +131,22 @@ impl<'a> HeartbeatFrame<'a> {
         match intent {
             Some(i) => format!("{session}/{};{model_id}", i.format()),
             None => Self::format(session, model_id),
+        }
+    }
+
+    /// The `frame_id` of an operator heartbeat announcing `revision` (the newest
+    /// it has published), with its intent if it has one (whose revision is then
+    /// the announcement: the operator's intent is always for its newest
+    /// published revision).
+    pub fn format_announcing(
+        session: &str,
+        model_id: &str,
+        revision: u64,
+        intent: Option<&Intent>,
+    ) -> String {
+        match intent {
+            Some(i) => Self::format_with(session, model_id, Some(i)),
+            None => format!("{session}/{revision};{model_id}"),
         }
     }
 }
@@ -178,6 +220,27 @@ mod tests {
             assert_eq!(p.session, "0a1b");
             assert!(matches!(p.intent, Some(Err(_))), "{bad}");
         }
+    }
+
+    #[test]
+    fn revisions_are_announced_with_or_without_an_intent() {
+        let f = HeartbeatFrame::format_announcing("0a1b", "m;x", 611, None);
+        assert_eq!(f, "0a1b/611;m;x");
+        let p = HeartbeatFrame::parse(&f);
+        assert_eq!((p.session, p.model_id, p.revision), ("0a1b", Some("m;x"), Some(611)));
+        assert_eq!(p.intent, None);
+        let i = Intent {
+            revision: 9,
+            state: 2,
+            probability: 1.0,
+        };
+        let p = HeartbeatFrame::parse("0a1b/9,2,1;m");
+        assert_eq!((p.revision, p.intent), (Some(9), Some(Ok(i))));
+        assert_eq!(HeartbeatFrame::parse("0a1b;m").revision, None);
+        let bad = HeartbeatFrame::parse("0a1b/x;m");
+        assert_eq!((bad.session, bad.revision), ("0a1b", None));
+        assert!(matches!(bad.intent, Some(Err(_))));
+        assert_eq!(HeartbeatFrame::parse("0a1b/7,12;m").revision, None);
     }
 
     #[test]

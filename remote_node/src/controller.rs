@@ -40,9 +40,10 @@ use crate::autonomy::{posterior_of, GoalBelief, GoalRequest, GoalSource, Plan, P
 use crate::config::{CommandMode, ResumePolicy, Settings};
 use crate::feedback::{pick, History, InputError};
 use crate::limits::Reference;
-use crate::model_cache::{ModelCache, ModelRejected, ModelUpdate};
+use crate::model_cache::{ModelRejected, ModelSession, ModelUpdate, PendingModel};
 use crate::output::{Command, Mode, Status};
 use crate::pairing::{Foreign, Heard, Pairing};
+use crate::session::{Installed, Verdict};
 use crate::time::{nanos_to_secs, secs_to_nanos, Nanos};
 
 /// Most control periods one late tick integrates.
@@ -72,8 +73,32 @@ pub enum Event {
         session: String,
         model_id: Option<String>,
         previous: Option<String>,
-        /// The model in use was not the new session's and was dropped.
+        /// The model in use was not the new session's and was dropped (or,
+        /// ahead of its announcement, went back to pending).
         dropped_model: bool,
+    },
+    /// The paired operator was reset: it names another model id
+    /// ([`crate::pairing::Heard::Reset`]).
+    Reset {
+        at: Nanos,
+        session: String,
+        from: Option<String>,
+        to: Option<String>,
+        /// The model in use (of the old id) was dropped.
+        dropped_model: bool,
+    },
+    /// A model is kept pending: not (yet) the paired operator's.
+    ModelPending {
+        at: Nanos,
+        model_id: String,
+        revision: u64,
+        why: crate::pairing::NotYet,
+    },
+    /// A pending model was found to be the paired operator's and is in use now.
+    Adopted {
+        at: Nanos,
+        model_id: String,
+        revision: u64,
     },
 }
 
@@ -127,8 +152,11 @@ struct BeliefJob {
 #[derive(Debug)]
 pub struct RemoteController {
     settings: Settings,
-    models: ModelCache,
-    pairing: Pairing,
+    /// The pairing, the model in use and the pending ones ([`crate::session`]).
+    models: ModelSession,
+    /// A pending model adopted by a heartbeat, for the caller to prepare
+    /// ([`take_model_to_prepare`](Self::take_model_to_prepare)).
+    to_prepare: Option<std::sync::Arc<HsmmModel>>,
     rng: ChaCha8Rng,
     mode: Mode,
     status_due_to_change: bool,
@@ -167,8 +195,11 @@ impl RemoteController {
         Ok(Self {
             rng: ChaCha8Rng::seed_from_u64(settings.seed),
             goal_request: settings.goal,
-            models: ModelCache::default(),
-            pairing: Pairing::new(settings.operator_session.clone(), settings.pairing_timeout),
+            models: ModelSession::new(Pairing::new(
+                settings.operator_session.clone(),
+                settings.pairing_timeout,
+            )),
+            to_prepare: None,
             mode: Mode::Waiting,
             status_due_to_change: false,
             events: VecDeque::new(),
@@ -268,7 +299,7 @@ impl RemoteController {
     /// alive only if it is from the paired session ([`crate::pairing`]), and may
     /// pair; a foreign one changes nothing.
     pub fn handle_heartbeat_from(&mut self, now: Nanos, frame_id: &str) -> Result<(), Foreign> {
-        let heard = self.pairing.heartbeat(now, frame_id)?;
+        let beat = self.models.heartbeat(now, frame_id)?;
         let frame = msgs::HeartbeatFrame::parse(frame_id);
         self.intent = match frame.intent {
             Some(Ok(intent)) => Some(HeardIntent {
@@ -282,15 +313,14 @@ impl RemoteController {
             }
             None => None,
         };
-        match heard {
+        let dropped_model = beat.dropped || beat.demoted;
+        match beat.heard {
             Heard::Paired => {}
             Heard::NewPairing {
                 session,
                 model_id,
                 previous,
             } => {
-                let pairing = &self.pairing;
-                let dropped_model = self.models.repair(|id| pairing.model_allowed(id));
                 if previous.is_some() {
                     // Another operator: its link starts now.
                     self.last_heartbeat = None;
@@ -303,14 +333,80 @@ impl RemoteController {
                     dropped_model,
                 });
             }
+            Heard::Reset { session, from, to } => self.events.push_back(Event::Reset {
+                at: now,
+                session,
+                from,
+                to,
+                dropped_model,
+            }),
         }
+        if dropped_model {
+            self.model_gone(now);
+        }
+        self.adopt(now);
         self.beat(now);
         Ok(())
     }
 
+    /// The model in use left (dropped, or back to pending): an autonomous motion
+    /// on it stops, the arm holds.
+    fn model_gone(&mut self, now: Nanos) {
+        if self.mode == Mode::Autonomous {
+            self.plan = None;
+            self.set_mode(now, Mode::Hold);
+            self.set_reason("the model in use is not the paired operator's any more: holding");
+        }
+    }
+
+    /// Takes the pending models that are the paired operator's now: a prepared
+    /// one is installed, a message waits for the caller to prepare it.
+    fn adopt(&mut self, now: Nanos) {
+        // Each round takes a model out of pending (at most MAX_PENDING).
+        for _ in 0..=crate::session::MAX_PENDING {
+            if self.to_prepare.is_some() {
+                return;
+            }
+            match self.models.take_adoptable() {
+                None => return,
+                Some(PendingModel::Message(msg)) => self.to_prepare = Some(msg),
+                Some(PendingModel::Prepared(p)) => {
+                    let (model_id, revision) = (p.model_id().to_string(), p.revision());
+                    if let Ok(Installed::InUse) = self.models.install(p) {
+                        self.events.push_back(Event::Adopted {
+                            at: now,
+                            model_id,
+                            revision,
+                        });
+                        self.model_installed();
+                    }
+                }
+            }
+        }
+    }
+
+    /// A pending model message a heartbeat found to be the paired operator's:
+    /// prepare it ([`crate::model_cache::convert_and_prepare`], off the loop)
+    /// and hand it to [`handle_prepared`](Self::handle_prepared).
+    pub fn take_model_to_prepare(&mut self) -> Option<std::sync::Arc<HsmmModel>> {
+        self.to_prepare.take()
+    }
+
+    /// [`take_model_to_prepare`](Self::take_model_to_prepare), prepared and
+    /// installed here (for callers that may block, such as tests).
+    pub fn adopt_pending(&mut self, now: Nanos) -> Option<Result<ModelUpdate, ModelRejected>> {
+        let msg = self.take_model_to_prepare()?;
+        let prepared = crate::model_cache::convert_and_prepare(
+            &msg,
+            &self.settings,
+            &crate::model_cache::Cancel::new(),
+        );
+        Some(prepared.and_then(|p| self.handle_prepared(now, p)))
+    }
+
     /// The operator session followed, if any.
     pub fn pairing(&self) -> &Pairing {
-        &self.pairing
+        self.models.pairing()
     }
 
     fn beat(&mut self, now: Nanos) {
@@ -364,76 +460,115 @@ impl RemoteController {
     }
 
     /// `/hsmm/model`: validated, mapped and prepared, or refused (the model in use
-    /// stays). A new model drops an explicit goal that is not one of its end
-    /// states. The preparation (mapping, duration tables, one Riccati equation per
-    /// state) can take a while for a large model: a caller that must stay
-    /// responsive does it in two halves, [`screen_model`](Self::screen_model) and
-    /// [`handle_prepared`](Self::handle_prepared), with
-    /// [`crate::model_cache::prepare`] elsewhere in between.
+    /// stays), or kept pending when it is not (yet) the paired operator's
+    /// ([`crate::session`]). A new model drops an explicit goal that is not one
+    /// of its end states. The preparation (mapping, duration tables, one Riccati
+    /// equation per state) can take a while for a large model: a caller that must
+    /// stay responsive does it in two halves, [`precheck_model`](Self::precheck_model)
+    /// and [`handle_prepared`](Self::handle_prepared), with
+    /// [`crate::model_cache::convert_and_prepare`] elsewhere in between.
     pub fn handle_model(
         &mut self,
         now: Nanos,
         msg: &HsmmModel,
     ) -> Result<ModelUpdate, ModelRejected> {
-        match self.screen_model(msg)? {
-            None => Ok(ModelUpdate::Duplicate),
-            Some(model) => {
+        match self.precheck_model(msg)? {
+            Verdict::Duplicate => Ok(ModelUpdate::Duplicate),
+            Verdict::Wait(why) => self.keep_pending(now, msg.clone(), why),
+            Verdict::Use => {
+                crate::model_cache::check_state_count(msg, &self.settings)?;
+                let model = hsmm::Model::try_from(msg)?;
                 let prepared = crate::model_cache::prepare(model, &self.settings)?;
                 self.handle_prepared(now, prepared)
             }
         }
     }
 
-    /// The cheap checks of a model message (valid, not older than the model in
-    /// use): the model to prepare, or `None` for the revision in use.
-    pub fn screen_model(&self, msg: &HsmmModel) -> Result<Option<hsmm::Model>, ModelRejected> {
-        self.check_paired(&msg.model_id)?;
-        if self.models.is_new(&msg.model_id, msg.revision)? {
-            crate::model_cache::check_state_count(msg, &self.settings)?;
-        }
-        let model = self.models.screen(msg)?;
-        if let Some(m) = &model {
-            crate::model_cache::check_limits(m, &self.settings)?;
-        }
-        Ok(model)
+    /// The O(1) checks of a model message, on its id and revision only
+    /// ([`crate::session`]): use it (convert, validate, check the limits and
+    /// prepare it: [`crate::model_cache::convert_and_prepare`], on another
+    /// thread, then [`handle_prepared`](Self::handle_prepared)), a duplicate,
+    /// or keep it pending ([`keep_pending`](Self::keep_pending)); an older
+    /// revision of the model in use is refused.
+    pub fn precheck_model(&self, msg: &HsmmModel) -> Result<Verdict, ModelRejected> {
+        Ok(self.models.verdict(&msg.model_id, msg.revision)?)
     }
 
-    /// The O(1) checks of a model message, on its id and revision only (paired
-    /// operator's model id, not older than the one in use): `Ok(false)` for the
-    /// revision in use. The rest (conversion, validation, limits, preparation:
-    /// [`crate::model_cache::convert_and_prepare`]) is for another thread, then
-    /// [`handle_prepared`](Self::handle_prepared).
-    pub fn precheck_model(&self, msg: &HsmmModel) -> Result<bool, ModelRejected> {
-        self.check_paired(&msg.model_id)?;
-        self.models.is_new(&msg.model_id, msg.revision)
-    }
-
-    fn check_paired(&self, model_id: &str) -> Result<(), ModelRejected> {
-        if self.pairing.model_allowed(model_id) {
-            return Ok(());
-        }
-        let paired = self.pairing.paired();
-        Err(ModelRejected::NotPaired {
-            model_id: model_id.to_string(),
-            paired: paired.and_then(|p| p.model_id.clone()).unwrap_or_default(),
-        })
+    /// Keeps a model message pending (its state count checked first: a message
+    /// can declare more states than it carries). A heartbeat that says it is the
+    /// paired operator's adopts it ([`take_model_to_prepare`](Self::take_model_to_prepare)).
+    pub fn keep_pending(
+        &mut self,
+        now: Nanos,
+        msg: HsmmModel,
+        why: crate::pairing::NotYet,
+    ) -> Result<ModelUpdate, ModelRejected> {
+        crate::model_cache::check_state_count(&msg, &self.settings)?;
+        let update = ModelUpdate::Pending {
+            model_id: msg.model_id.clone(),
+            revision: msg.revision,
+            why: why.clone(),
+        };
+        self.events.push_back(Event::ModelPending {
+            at: now,
+            model_id: msg.model_id.clone(),
+            revision: msg.revision,
+            why,
+        });
+        self.models
+            .keep_pending(PendingModel::Message(std::sync::Arc::new(msg)));
+        Ok(update)
     }
 
     /// A model prepared off the loop ([`crate::model_cache::prepare`]) becomes
-    /// the one in use, if it is still the newest.
+    /// the one in use, if it is still the newest and the paired operator's (else
+    /// it is kept pending).
     pub fn handle_prepared(
         &mut self,
-        _now: Nanos,
+        now: Nanos,
         prepared: crate::PreparedModel,
     ) -> Result<ModelUpdate, ModelRejected> {
-        self.check_paired(prepared.model_id())?;
-        let update = self.models.install(prepared)?;
-        if let (ModelUpdate::Accepted { .. }, Some(g)) = (&update, self.goal_request) {
+        let (model_id, revision, states) = (
+            prepared.model_id().to_string(),
+            prepared.revision(),
+            prepared.model.state_count(),
+        );
+        match self.models.install(std::sync::Arc::new(prepared))? {
+            Installed::Duplicate => Ok(ModelUpdate::Duplicate),
+            Installed::Pending(why) => {
+                self.events.push_back(Event::ModelPending {
+                    at: now,
+                    model_id: model_id.clone(),
+                    revision,
+                    why: why.clone(),
+                });
+                Ok(ModelUpdate::Pending {
+                    model_id,
+                    revision,
+                    why,
+                })
+            }
+            Installed::InUse => {
+                self.model_installed();
+                // The heartbeat may have announced more meanwhile.
+                self.adopt(now);
+                Ok(ModelUpdate::Accepted {
+                    model_id,
+                    revision,
+                    states,
+                })
+            }
+        }
+    }
+
+    /// A new model is in use: an explicit goal that is not one of its end
+    /// states is dropped.
+    fn model_installed(&mut self) {
+        if let Some(g) = self.goal_request {
             if !self.models.current().is_some_and(|m| m.is_end_state(g)) {
                 self.goal_request = None;
             }
         }
-        Ok(update)
     }
 
     /// `/remote/goal`: an end state to finish in, or −1 to infer it. A running

@@ -21,7 +21,9 @@
 //! - [`feedback`]: picking joints by name, the arm's recent motion resampled at
 //!   the model's `dt`.
 //! - [`pairing`]: which operator session the remote follows (heartbeats and
-//!   model ids of others are ignored).
+//!   model ids of others are ignored), its model id and announced revision.
+//! - [`session`]: the session state machine — which model may be used, which
+//!   waits pending, what a new pairing or a reset drops.
 //! - [`config`]: the parameters and their validation into [`Settings`].
 //! - [`output`]: commands and status, and their ROS messages.
 //! - [`warn`]: rate-limited warnings; [`time`]: monotonic nanoseconds.
@@ -34,6 +36,7 @@ pub mod limits;
 pub mod model_cache;
 pub mod output;
 pub mod pairing;
+pub mod session;
 pub mod time;
 pub mod warn;
 
@@ -44,7 +47,9 @@ pub use config::{
 pub use controller::{Event, GoalError, RemoteController};
 pub use feedback::InputError;
 pub use limits::{Limits, Reference};
-pub use model_cache::{ModelRejected, ModelUpdate, PreparedModel};
+pub use model_cache::{ModelRejected, ModelUpdate, PendingModel, PreparedModel};
+pub use pairing::NotYet;
+pub use session::Verdict;
 pub use output::{Command, Mode, Status};
 pub use time::{nanos_to_secs, secs_to_nanos, Nanos};
 pub use warn::RateLimiter;

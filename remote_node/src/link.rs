@@ -13,7 +13,7 @@ use msgs::{
 use remote_node::model_cache::{convert_and_prepare, Cancel};
 use remote_node::{
     Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
-    RemoteParams, Settings,
+    RemoteParams, Settings, Verdict,
 };
 use ros2_client::{Node, Publisher, WriteError};
 use rosnode::escape;
@@ -155,6 +155,14 @@ pub async fn serve(
         while let Some(event) = controller.poll_event() {
             log_event(&event, &mut warnings);
         }
+        if let Some(msg) = controller.take_model_to_prepare() {
+            // A pending model a heartbeat adopted: prepared like any other.
+            let job = spawn_preparation(&controller, msg);
+            if let Some(old) = preparing.replace(job) {
+                old.cancel.cancel();
+                debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
+            }
+        }
         let deadline = origin + Duration::from_nanos(controller.poll_timeout());
         tokio::select! {
             Some(r) = state_stream.next() => match r {
@@ -211,7 +219,7 @@ pub async fn serve(
             },
             Some(r) = model_batches.recv() => match r {
                 Ok(batch) => {
-                    if let Some(job) = start_preparing(&controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
+                    if let Some(job) = start_preparing(&mut controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
                         if let Some(old) = preparing.replace(job) {
                             // Superseded: it stops at its next stage; its result is dropped.
                             old.cancel.cancel();
@@ -396,9 +404,11 @@ struct Preparation {
 /// Screens a batch of model messages, highest revision first (of the model_id
 /// received last), and starts preparing the first that passes and is newer
 /// than the one being prepared (if any); a duplicate or a stale one ends the
-/// batch, an invalid one is reported and the next is tried.
+/// batch, one that is not (yet) the paired operator's is kept pending
+/// ([`remote_node::session`]) and the next is tried, an invalid one is reported
+/// and the next is tried.
 fn start_preparing(
-    controller: &RemoteController,
+    controller: &mut RemoteController,
     mut batch: Vec<HsmmModel>,
     running: Option<&Preparation>,
     stats: &mut Stats,
@@ -407,54 +417,62 @@ fn start_preparing(
 ) -> Option<Preparation> {
     let newest_id = batch.last().map(|m| m.model_id.clone()).unwrap_or_default();
     batch.sort_by_key(|m| (m.model_id != newest_id, std::cmp::Reverse(m.revision)));
-    for (i, msg) in batch.iter().enumerate() {
+    let count = batch.len();
+    for (i, msg) in batch.into_iter().enumerate() {
         if running.is_some_and(|r| r.model_id == msg.model_id && msg.revision <= r.revision) {
             // Not newer than the one being prepared: nothing to do.
             return None;
         }
-        match controller.precheck_model(msg) {
-            Ok(true) => {
-                if batch.len() > i + 1 {
+        let refused = match controller.precheck_model(&msg) {
+            Ok(Verdict::Use) => {
+                if count > i + 1 {
                     debug!(
-                        skipped = batch.len() - i - 1,
+                        skipped = count - i - 1,
                         "older model samples of the same batch skipped"
                     );
                 }
-                // Conversion, validation, limits and preparation all off the loop.
-                let settings = controller.settings().clone();
-                let cancel = Cancel::new();
-                let token = cancel.clone();
-                let deadline = Instant::now() + Duration::from_nanos(settings.max_prepare_time);
-                let msg = msg.clone();
-                return Some(Preparation {
-                    model_id: msg.model_id.clone(),
-                    revision: msg.revision,
-                    handle: tokio::task::spawn_blocking(move || {
-                        convert_and_prepare(&msg, &settings, &token)
-                    }),
-                    cancel,
-                    deadline,
-                });
+                return Some(spawn_preparation(controller, std::sync::Arc::new(msg)));
             }
-            Ok(false) => return None,
-            Err(e) => {
-                stats.models_rejected += 1;
-                if let Some(n) = refusals.allow("model_rejected", now) {
-                    warn!(
-                        model_id = %escape(&msg.model_id),
-                        revision = msg.revision,
-                        held_back = n,
-                        "model rejected, keeping the model in use: {}",
-                        escape(&e.to_string())
-                    );
-                }
-                if matches!(e, ModelRejected::Stale { .. }) {
-                    return None;
-                }
-            }
+            Ok(Verdict::Duplicate) => return None,
+            Ok(Verdict::Wait(why)) => match controller.keep_pending(now, msg.clone(), why) {
+                Ok(_) => continue,
+                Err(e) => e,
+            },
+            Err(e) => e,
+        };
+        stats.models_rejected += 1;
+        if let Some(n) = refusals.allow("model_rejected", now) {
+            warn!(
+                model_id = %escape(&msg.model_id),
+                revision = msg.revision,
+                held_back = n,
+                "model rejected, keeping the model in use: {}",
+                escape(&refused.to_string())
+            );
+        }
+        if matches!(refused, ModelRejected::Stale { .. }) {
+            return None;
         }
     }
     None
+}
+
+/// Starts converting, validating and preparing a model off the loop.
+fn spawn_preparation(
+    controller: &RemoteController,
+    msg: std::sync::Arc<HsmmModel>,
+) -> Preparation {
+    let settings = controller.settings().clone();
+    let cancel = Cancel::new();
+    let token = cancel.clone();
+    let deadline = Instant::now() + Duration::from_nanos(settings.max_prepare_time);
+    Preparation {
+        model_id: msg.model_id.clone(),
+        revision: msg.revision,
+        handle: tokio::task::spawn_blocking(move || convert_and_prepare(&msg, &settings, &token)),
+        cancel,
+        deadline,
+    }
 }
 
 fn install(
@@ -473,6 +491,8 @@ fn install(
             info!(model_id = %escape(&model_id), revision, states, "model in use");
         }
         Ok(ModelUpdate::Duplicate) => {}
+        // Logged by its event.
+        Ok(ModelUpdate::Pending { .. }) => {}
         Err(e) => {
             stats.models_rejected += 1;
             warn!(
@@ -535,6 +555,41 @@ fn log_event(event: &Event, warnings: &mut RateLimiter) {
                 }
             }
         }
+        Event::Reset {
+            session,
+            from,
+            to,
+            dropped_model,
+            ..
+        } => {
+            let name = |m: &Option<String>| -> String { m.as_deref().map_or("(any)".into(), |s| escape(s).into_owned()) };
+            warn!(
+                session = %escape(session),
+                from = %name(from),
+                to = %name(to),
+                dropped_model,
+                "the paired operator was reset: its models are those of the new model id"
+            )
+        }
+        Event::ModelPending {
+            at,
+            model_id,
+            revision,
+            why,
+        } => {
+            if let Some(n) = warnings.allow("model_pending", *at) {
+                info!(
+                    held_back = n,
+                    model_id = %escape(model_id),
+                    revision,
+                    "model kept pending: {}",
+                    escape(&why.to_string())
+                );
+            }
+        }
+        Event::Adopted {
+            model_id, revision, ..
+        } => info!(model_id = %escape(model_id), revision, "pending model adopted"),
         Event::ModeChanged { at, from, to } => {
             info!(
                 at_s = *at as f64 * 1e-9,

@@ -7,6 +7,8 @@
 //!   the conversion allocates the dense `K×K` transitions);
 //! - it converts into a valid `hsmm::Model` (`msgs::convert`, which applies
 //!   `Model::validate`: NaN, sizes, SPD covariances, stochastic rows, …);
+//! - it is the paired operator's: its model id and not ahead of the revision
+//!   the operator announced (else it is kept pending: [`crate::session`]);
 //! - it is not an older revision of the model in use (same `model_id`); the same
 //!   revision again is a harmless duplicate (DDS may redeliver it);
 //! - its dimensions are the operator arm's joints, in order;
@@ -111,9 +113,6 @@ pub enum ModelRejected {
     /// `max_duration_cells`, `max_loop_work`).
     #[error("model refused: {0}")]
     OutsideLimits(hsmm::ModelError),
-    /// Not the model id of the operator session the remote is paired with.
-    #[error("model id {model_id:?} is not the paired operator's ({paired:?})")]
-    NotPaired { model_id: String, paired: String },
     /// The preparation was cancelled (superseded, too slow, shutting down).
     #[error("preparation cancelled: {0}")]
     Cancelled(&'static str),
@@ -139,6 +138,13 @@ pub enum ModelUpdate {
     },
     /// The revision in use, again: nothing changed.
     Duplicate,
+    /// Not (yet) the paired operator's: kept pending, used once a heartbeat
+    /// says it is ([`crate::session`]).
+    Pending {
+        model_id: String,
+        revision: u64,
+        why: crate::pairing::NotYet,
+    },
 }
 
 /// A flag that stops a preparation between its stages; clones share it.
@@ -319,98 +325,57 @@ pub fn goal_places(model: &Model, arm: baxter::Arm, distance: f64) -> Vec<usize>
     place
 }
 
-/// The model in use, if any.
-#[derive(Debug, Default)]
-pub struct ModelCache {
-    current: Option<Arc<PreparedModel>>,
-    /// Set by a new pairing: the next revision of the model id in use is taken
-    /// even if lower (nothing sent before the pairing pins the order).
-    order_forgotten: bool,
+/// The model in use and the pending ones, as the session
+/// ([`crate::session::ModelSession`]) holds them.
+pub type ModelSession = crate::session::ModelSession<Arc<PreparedModel>, PendingModel>;
+
+impl crate::session::Candidate for Arc<PreparedModel> {
+    fn model_id(&self) -> &str {
+        PreparedModel::model_id(self)
+    }
+    fn revision(&self) -> u64 {
+        PreparedModel::revision(self)
+    }
 }
 
-impl ModelCache {
-    /// The model in use.
-    pub fn current(&self) -> Option<&Arc<PreparedModel>> {
-        self.current.as_ref()
-    }
+/// A model kept pending: not (yet) the paired operator's
+/// ([`crate::session`]).
+#[derive(Debug, Clone)]
+pub enum PendingModel {
+    /// As it arrived, not yet prepared.
+    Message(Arc<HsmmModel>),
+    /// Prepared (it was in use, or its preparation finished after the pairing
+    /// changed).
+    Prepared(Arc<PreparedModel>),
+}
 
-    /// Offers a message: it replaces the model in use if it passes every check
-    /// (module docs); otherwise nothing changes. [`ModelCache::screen`], then
-    /// [`prepare`], then [`ModelCache::install`].
-    pub fn offer(
-        &mut self,
-        msg: &HsmmModel,
-        settings: &Settings,
-    ) -> Result<ModelUpdate, ModelRejected> {
-        match self.screen(msg)? {
-            None => Ok(ModelUpdate::Duplicate),
-            Some(model) => self.install(prepare(model, settings)?),
+impl From<Arc<PreparedModel>> for PendingModel {
+    fn from(p: Arc<PreparedModel>) -> Self {
+        Self::Prepared(p)
+    }
+}
+
+impl crate::session::Candidate for PendingModel {
+    fn model_id(&self) -> &str {
+        match self {
+            Self::Message(m) => &m.model_id,
+            Self::Prepared(p) => p.model_id(),
         }
     }
-
-    /// The cheap checks: the message is a valid model, and not the revision in
-    /// use (`None`) or an older one of the same `model_id` (an error).
-    pub fn screen(&self, msg: &HsmmModel) -> Result<Option<Model>, ModelRejected> {
-        if !self.is_new(&msg.model_id, msg.revision)? {
-            return Ok(None);
-        }
-        Ok(Some(Model::try_from(msg)?))
-    }
-
-    /// The order checks alone, on the message's id and revision (no conversion,
-    /// no validation: O(1)): `Ok(false)` for the revision in use, an error for an
-    /// older one.
-    pub fn is_new(&self, model_id: &str, revision: u64) -> Result<bool, ModelRejected> {
-        self.check_order(model_id, revision)?;
-        Ok(!matches!(&self.current,
-            Some(c) if c.model_id() == model_id && c.revision() == revision))
-    }
-
-    /// Makes a prepared model the one in use, unless a model of the same id and
-    /// a revision at least as high came in meanwhile.
-    pub fn install(&mut self, prepared: PreparedModel) -> Result<ModelUpdate, ModelRejected> {
-        self.check_order(prepared.model_id(), prepared.revision())?;
-        if self.current.as_ref().is_some_and(|c| {
-            c.model_id() == prepared.model_id() && c.revision() == prepared.revision()
-        }) {
-            return Ok(ModelUpdate::Duplicate);
-        }
-        let update = ModelUpdate::Accepted {
-            model_id: prepared.model_id().to_string(),
-            revision: prepared.revision(),
-            states: prepared.model.state_count(),
-        };
-        self.current = Some(Arc::new(prepared));
-        self.order_forgotten = false;
-        Ok(update)
-    }
-
-    /// A new pairing: the model in use is dropped unless `allowed(its id)`, and
-    /// the revision order is forgotten. Returns whether a model was dropped.
-    pub fn repair(&mut self, allowed: impl Fn(&str) -> bool) -> bool {
-        self.order_forgotten = true;
-        match &self.current {
-            Some(c) if !allowed(c.model_id()) => {
-                self.current = None;
-                true
-            }
-            _ => false,
+    fn revision(&self) -> u64 {
+        match self {
+            Self::Message(m) => m.revision,
+            Self::Prepared(p) => p.revision(),
         }
     }
+}
 
-    fn check_order(&self, model_id: &str, revision: u64) -> Result<(), ModelRejected> {
-        if self.order_forgotten {
-            return Ok(());
-        }
-        match &self.current {
-            Some(c) if c.model_id() == model_id && revision < c.revision() => {
-                Err(ModelRejected::Stale {
-                    model_id: model_id.to_string(),
-                    revision,
-                    current: c.revision(),
-                })
-            }
-            _ => Ok(()),
+impl From<crate::session::Stale> for ModelRejected {
+    fn from(s: crate::session::Stale) -> Self {
+        Self::Stale {
+            model_id: s.model_id,
+            revision: s.revision,
+            current: s.current,
         }
     }
 }

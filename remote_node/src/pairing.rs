@@ -7,14 +7,22 @@
 //!   pairing: no other session is ever followed), or else
 //! - the first session it hears.
 //!
-//! Heartbeats of any other session are ignored (they keep nothing alive), and so
-//! are models whose id is not the paired session's model id (when its heartbeat
-//! names one; a hand-written heartbeat such as `{frame_id: operator}` names none,
-//! and then any model id is taken). A new session pairs only if the paired one
-//! has been silent for `pairing_timeout` (0: never, until the node restarts or
-//! `operator_session` names it); every pairing is logged. A new pairing also
-//! forgets the revision order, so a revision `2⁶⁴−1` that someone sent under the
-//! old pairing pins nothing: the paired operator's own revisions are taken again.
+//! Heartbeats of any other session are ignored (they keep nothing alive). A new
+//! session pairs only if the paired one has been silent for `pairing_timeout`
+//! (0: never, until the node restarts or `operator_session` names it); every
+//! pairing is logged.
+//!
+//! The paired session's heartbeat also says which model is its (issue 20):
+//! - its model id: a heartbeat of the paired session with another model id is
+//!   the operator's `~/reset` ([`Heard::Reset`]); a hand-written heartbeat such
+//!   as `{frame_id: operator}` names none, and then any model id is the
+//!   operator's;
+//! - the newest revision it has published ([`Paired::announced`], the highest
+//!   announced under this session and model id): a revision ahead of it is not
+//!   (yet) the operator's. A heartbeat that announces nothing restricts nothing.
+//!
+//! What the remote does with models under these facts is
+//! [`crate::session::ModelSession`].
 
 use crate::time::Nanos;
 
@@ -25,6 +33,9 @@ pub struct Paired {
     pub session: String,
     /// The model id its heartbeat names, if it names one.
     pub model_id: Option<String>,
+    /// The highest revision its heartbeats announced under this model id, if
+    /// any did.
+    pub announced: Option<u64>,
     /// When its last heartbeat arrived.
     pub last_heard: Nanos,
 }
@@ -51,6 +62,29 @@ pub enum Heard {
         /// The session paired before, if any.
         previous: Option<String>,
     },
+    /// The paired session named another model id: the operator was reset
+    /// (`~/reset`), its models are those of the new id from now on.
+    Reset {
+        session: String,
+        /// The model id it named before.
+        from: Option<String>,
+        /// The model id it names now.
+        to: Option<String>,
+    },
+}
+
+/// Why a model is not the paired operator's (yet).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum NotYet {
+    /// No heartbeat has paired yet.
+    #[error("no operator session paired yet")]
+    Unpaired,
+    /// Another model id than the paired session's.
+    #[error("model id {model_id:?} is not the paired operator's ({paired:?})")]
+    OtherModel { model_id: String, paired: String },
+    /// A revision the paired session has not announced.
+    #[error("revision {revision} is ahead of revision {announced} that the paired operator announced")]
+    Ahead { revision: u64, announced: u64 },
 }
 
 /// The pairing state (module docs).
@@ -89,9 +123,22 @@ impl Pairing {
             }
         }
         match &mut self.paired {
-            Some(p) if p.session == frame.session && p.model_id.as_deref() == frame.model_id => {
+            Some(p) if p.session == frame.session => {
                 p.last_heard = p.last_heard.max(now);
-                Ok(Heard::Paired)
+                if p.model_id.as_deref() == frame.model_id {
+                    // Published revisions only grow within a model id: a
+                    // reordered heartbeat announcing less changes nothing.
+                    p.announced = p.announced.max(frame.revision);
+                    return Ok(Heard::Paired);
+                }
+                let from = p.model_id.take();
+                p.model_id = frame.model_id.map(str::to_string);
+                p.announced = frame.revision;
+                Ok(Heard::Reset {
+                    session: p.session.clone(),
+                    from,
+                    to: p.model_id.clone(),
+                })
             }
             Some(p) => {
                 let silent = now.saturating_sub(p.last_heard);
@@ -101,6 +148,7 @@ impl Pairing {
                         paired: frame_id_session(&msgs::HeartbeatFrame {
                             session: &p.session,
                             model_id: p.model_id.as_deref(),
+                            revision: None,
                             intent: None,
                         }),
                     });
@@ -121,6 +169,7 @@ impl Pairing {
         let paired = Paired {
             session: frame.session.to_string(),
             model_id: frame.model_id.map(str::to_string),
+            announced: frame.revision,
             last_heard: now,
         };
         let heard = Heard::NewPairing {
@@ -132,14 +181,36 @@ impl Pairing {
         heard
     }
 
-    /// Whether a model of `model_id` may be used: no pairing yet, or the paired
-    /// heartbeat names no model id, or names this one.
+    /// Whether a model of `model_id` may be used: the paired heartbeat names no
+    /// model id, or names this one (no pairing yet: any).
     pub fn model_allowed(&self, model_id: &str) -> bool {
         match &self.paired {
             Some(Paired {
                 model_id: Some(m), ..
             }) => m == model_id,
             _ => true,
+        }
+    }
+
+    /// Whether `revision` of `model_id` is the paired operator's: its model id
+    /// ([`model_allowed`](Self::model_allowed)) and not ahead of what it
+    /// announced. `Err(NotYet::Unpaired)` before any pairing.
+    pub fn model_is_paired(&self, model_id: &str, revision: u64) -> Result<(), NotYet> {
+        let Some(p) = &self.paired else {
+            return Err(NotYet::Unpaired);
+        };
+        if !self.model_allowed(model_id) {
+            return Err(NotYet::OtherModel {
+                model_id: model_id.to_string(),
+                paired: p.model_id.clone().unwrap_or_default(),
+            });
+        }
+        match p.announced {
+            Some(announced) if revision > announced => Err(NotYet::Ahead {
+                revision,
+                announced,
+            }),
+            _ => Ok(()),
         }
     }
 }
@@ -167,8 +238,6 @@ mod tests {
         ));
         assert_eq!(p.heartbeat(S, "aa;m1"), Ok(Heard::Paired));
         assert!(p.heartbeat(2 * S, "bb;m2").is_err());
-        // The same session with another model id is not the paired operator.
-        assert!(p.heartbeat(2 * S, "aa;m2").is_err());
         assert!(p.model_allowed("m1") && !p.model_allowed("m2"));
         // aa silent for more than 5 s: bb pairs.
         assert_eq!(
@@ -181,6 +250,43 @@ mod tests {
         );
         assert!(p.model_allowed("m2") && !p.model_allowed("m1"));
         assert!(p.heartbeat(6 * S + 2, "aa;m1").is_err());
+    }
+
+    #[test]
+    fn the_paired_session_resets_its_model_id_and_announces_revisions() {
+        let mut p = Pairing::new(None, 5 * S);
+        assert_eq!(p.model_is_paired("m1", 0), Err(NotYet::Unpaired));
+        p.heartbeat(0, "aa/4;m1").unwrap();
+        assert_eq!(p.model_is_paired("m1", 4), Ok(()));
+        assert_eq!(
+            p.model_is_paired("m1", 5),
+            Err(NotYet::Ahead {
+                revision: 5,
+                announced: 4
+            })
+        );
+        // A reordered heartbeat announcing less lowers nothing.
+        p.heartbeat(S, "aa/3;m1").unwrap();
+        assert_eq!(p.paired().unwrap().announced, Some(4));
+        // Another model id of the paired session: its reset.
+        assert_eq!(
+            p.heartbeat(2 * S, "aa/0;m2"),
+            Ok(Heard::Reset {
+                session: "aa".into(),
+                from: Some("m1".into()),
+                to: Some("m2".into()),
+            })
+        );
+        assert_eq!(p.paired().unwrap().announced, Some(0));
+        assert!(matches!(
+            p.model_is_paired("m1", 0),
+            Err(NotYet::OtherModel { .. })
+        ));
+        assert_eq!(p.model_is_paired("m2", 0), Ok(()));
+        // No announcement: no revision bound.
+        let mut q = Pairing::new(None, 5 * S);
+        q.heartbeat(0, "aa;m1").unwrap();
+        assert_eq!(q.model_is_paired("m1", u64::MAX), Ok(()));
     }
 
     #[test]

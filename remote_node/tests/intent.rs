@@ -175,6 +175,13 @@ fn stale_or_malformed_intents_are_never_used() {
         ("malformed", "0a1b2c3d4e5f6a7b/3,2;small".to_string()),
     ];
     for (label, f) in cases {
+        // The operator announced revision 3 first (an intent's revision is its
+        // announcement: an older one comes from a reordered heartbeat, and the
+        // announcement never goes down).
+        let announce = |c: &mut RemoteController| {
+            let first = HeartbeatFrame::format_announcing("0a1b2c3d4e5f6a7b", "small", 3, None);
+            c.handle_heartbeat_from(1_000 * MS, &first).unwrap();
+        };
         let o = run_with(
             &model,
             &RemoteParams::default(),
@@ -182,7 +189,7 @@ fn stale_or_malformed_intents_are_never_used() {
             &f,
             2_000,
             6_000,
-            |_| {},
+            announce,
         );
         let used =
             o.c.plan()

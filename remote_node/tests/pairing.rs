@@ -54,10 +54,11 @@ fn a_second_operator_cannot_switch_models_or_keep_the_link_alive() {
         c.handle_model(t, &model("m1", 3)),
         Ok(ModelUpdate::Accepted { .. })
     ));
-    // Two operators at once: 40 alternating models, every one of B refused.
+    // Two operators at once: 40 alternating models, every one of B kept
+    // pending (B may be the next session), none used.
     for i in 0..40 {
         let r = c.handle_model(t, &model("m2", 10 + i));
-        assert!(matches!(r, Err(ModelRejected::NotPaired { .. })), "{r:?}");
+        assert!(matches!(r, Ok(ModelUpdate::Pending { .. })), "{r:?}");
         assert!(c.handle_heartbeat_from(t, "bbbb;m2").is_err());
     }
     assert_eq!(c.model().unwrap().model_id(), "m1");
@@ -95,10 +96,10 @@ fn a_foreign_top_revision_pins_nothing() {
     let mut c = controller(&params, t);
     c.handle_heartbeat_from(t, "s1;op").unwrap();
     c.handle_model(t, &model("op", 5)).unwrap();
-    // Someone else, another id, revision 2^64 - 1: refused.
+    // Someone else, another id, revision 2^64 - 1: pending, not used.
     assert!(matches!(
         c.handle_model(t, &model("evil", u64::MAX)),
-        Err(ModelRejected::NotPaired { .. })
+        Ok(ModelUpdate::Pending { .. })
     ));
     // Someone forging the operator's own id and a top revision within the
     // pairing is taken (no authentication without DDS Security) ...
