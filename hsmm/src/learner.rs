@@ -280,6 +280,11 @@ impl OnlineLearner {
         Ok(learner)
     }
 
+    /// The identity written into models (see [`Model::model_id`]).
+    pub fn model_id(&self) -> &str {
+        &self.model_id
+    }
+
     /// Sets the identity written into models (see [`Model::model_id`]).
     pub fn set_model_id(&mut self, id: impl Into<String>) {
         self.model_id = id.into();

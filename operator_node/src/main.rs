@@ -320,13 +320,12 @@ async fn serve(
         gate: PublishGate::default(),
         models_sent: 0,
         session_id: session_id[..16].to_string(),
-        model_id: model_id.clone(),
     };
 
     loop {
         let t = now();
         while let Some(out) = session.poll_output(t) {
-            link.handle(out, session.intent());
+            link.handle(out, &session);
         }
         let retry = link
             .pending_model
@@ -404,7 +403,7 @@ async fn serve(
     info!("shutting down");
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {
-        link.handle(out, session.intent());
+        link.handle(out, &session);
     }
     // The last save finishes (it is never abandoned), then its model goes out.
     while link.gate.saving() {
@@ -413,7 +412,7 @@ async fn serve(
             None => break,
         }
         while let Some(out) = session.poll_output(now()) {
-            link.handle(out, session.intent());
+            link.handle(out, &session);
         }
     }
     // Give the last model a moment to reach the readers that are matched.
@@ -465,13 +464,13 @@ struct Link {
     /// Model messages handed to DDS (fewer than the session's publications when
     /// a newer revision replaced one still waiting for its save or a send window).
     models_sent: u64,
-    /// The heartbeat's `frame_id` parts ([`msgs::HeartbeatFrame`]).
+    /// The operator session's id, in every heartbeat's `frame_id`
+    /// ([`OperatorSession::heartbeat_frame`]).
     session_id: String,
-    model_id: String,
 }
 
 impl Link {
-    fn handle(&mut self, out: Output, intent: Option<msgs::Intent>) {
+    fn handle(&mut self, out: Output, session: &OperatorSession) {
         match out {
             Output::SaveModel(model) => {
                 let ticket = self.saver.request(model);
@@ -484,11 +483,9 @@ impl Link {
             Output::Heartbeat => {
                 let beat = Header {
                     stamp: Time::now(),
-                    frame_id: msgs::HeartbeatFrame::format_with(
-                        &self.session_id,
-                        &self.model_id,
-                        intent.as_ref(),
-                    ),
+                    // Read from the session at every beat: `~/reset` changes the
+                    // model id (issue 20).
+                    frame_id: session.heartbeat_frame(&self.session_id),
                 };
                 let r = self.heartbeat_pub.publish(beat);
                 self.lossy(r);

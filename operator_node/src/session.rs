@@ -451,6 +451,20 @@ impl OperatorSession {
         })
     }
 
+    /// The heartbeat's `frame_id` for the operator session `session_id`
+    /// ([`msgs::HeartbeatFrame`]): the model id learned under now (a `~/reset`
+    /// changes it, and the remote drops the old model), the newest revision
+    /// published (0 before the first: the remote uses no revision ahead of it),
+    /// and the intent, if any.
+    pub fn heartbeat_frame(&self, session_id: &str) -> String {
+        msgs::HeartbeatFrame::format_announcing(
+            session_id,
+            self.learning.learner.model_id(),
+            self.published_revision.unwrap_or(0),
+            self.intent().as_ref(),
+        )
+    }
+
     /// The model's revision now.
     pub fn revision(&self) -> u64 {
         self.learning.learner.revision()

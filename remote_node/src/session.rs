@@ -29,9 +29,10 @@
 //! | heartbeat | first, or another session after the paired one's silence | new pairing: re-check |
 //! | heartbeat | the paired session, another model id | reset: re-check |
 //! | heartbeat | the paired session, same model id | announced := max(announced, r) |
-//! | re-check | model in use of another model id | dropped for good (another session's, or from before a reset) |
+//! | re-check after a reset | model in use of the old model id | dropped for good (from before the reset) |
+//! | re-check after a new pairing | model in use of another model id | pending (the previous session may pair again) |
 //! | re-check | model in use ahead of the announcement | pending |
-//! | re-check | model in use the operator's | kept; revision order forgotten until the next install |
+//! | re-check | model in use the operator's | kept; if the pairing announces no revision, the revision order is forgotten until the next install (so a forged top revision pins nothing) |
 //! | after every heartbeat | a pending model is the operator's and newer than the one in use | adopted ([`ModelSession::take_adoptable`]: prepared, then installed) |
 //!
 //! An install re-checks (the pairing may have changed while the model was being
@@ -51,7 +52,10 @@ use crate::time::Nanos;
 
 /// Most models kept pending. Each is a whole model (up to a few MB); the
 /// normal case holds one (a model that came before its heartbeat).
-pub const MAX_PENDING: usize = 4;
+pub const MAX_PENDING: usize = 8;
+
+/// Most models of one model id kept pending.
+pub const PER_ID: usize = 2;
 
 /// What the session needs to know of a model.
 pub trait Candidate {
@@ -100,9 +104,10 @@ pub enum Installed {
 pub struct Beat {
     /// What the pairing said.
     pub heard: Heard,
-    /// The model in use was dropped for good (another model id).
+    /// The model in use was dropped for good (of the model id before a reset).
     pub dropped: bool,
-    /// The model in use went back to pending (ahead of the announcement).
+    /// The model in use went back to pending (another session's, or ahead of
+    /// the announcement).
     pub demoted: bool,
 }
 
@@ -117,6 +122,10 @@ pub struct ModelSession<U, P> {
     order_forgotten: bool,
     /// Oldest first.
     pending: VecDeque<P>,
+    /// Model ids the paired session named before its reset (the last
+    /// [`MAX_PENDING`]; named again, one leaves): their pending models are the
+    /// first to go when pending is full.
+    retired: VecDeque<String>,
 }
 
 impl<U: Candidate, P: Candidate + From<U>> ModelSession<U, P> {
@@ -127,6 +136,7 @@ impl<U: Candidate, P: Candidate + From<U>> ModelSession<U, P> {
             current: None,
             order_forgotten: false,
             pending: VecDeque::new(),
+            retired: VecDeque::new(),
         }
     }
 
@@ -157,31 +167,55 @@ impl<U: Candidate, P: Candidate + From<U>> ModelSession<U, P> {
             Err(NotYet::Unpaired) => Ok(Verdict::Use),
             Err(why) => Ok(Verdict::Wait(why)),
             Ok(()) => match older {
-                Some(c) if !self.order_forgotten => Err(Stale {
+                // With an announcement the order needs no forgetting: a forged
+                // top revision is ahead of it (and went pending at the pairing).
+                Some(c)
+                    if !self.order_forgotten
+                        || self.pairing.paired().is_some_and(|p| p.announced.is_some()) =>
+                {
+                    Err(Stale {
                     model_id: model_id.to_string(),
                     revision,
-                    current: c.revision(),
-                }),
+                        current: c.revision(),
+                    })
+                }
                 _ => Ok(Verdict::Use),
             },
         }
     }
 
-    /// Keeps a model pending (the same id and revision replaces the one kept;
-    /// beyond [`MAX_PENDING`] the oldest of another model id than the paired
-    /// one goes first, else the oldest).
+    /// Keeps a model pending. The same id and revision replaces the one kept;
+    /// of one model id the [`PER_ID`] highest revisions are kept (the
+    /// operator's newest, and room for one forged top revision that will never
+    /// be announced); beyond [`MAX_PENDING`] the oldest of another model id than
+    /// the paired one goes first, else the oldest.
     pub fn keep_pending(&mut self, model: P) {
         self.pending
             .retain(|p| !(p.model_id() == model.model_id() && p.revision() == model.revision()));
-        if self.pending.len() >= MAX_PENDING {
-            let victim = self
-                .pending
-                .iter()
-                .position(|p| !self.pairing.model_allowed(p.model_id()))
+        let id = model.model_id().to_string();
+        self.pending.push_back(model);
+        let same: Vec<(usize, u64)> = self
+            .pending
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.model_id() == id)
+            .map(|(i, p)| (i, p.revision()))
+            .collect();
+        if same.len() > PER_ID {
+            let lowest = same.iter().min_by_key(|(_, r)| *r).expect("not empty").0;
+            self.pending.remove(lowest);
+        }
+        if self.pending.len() > MAX_PENDING {
+            let retired = |p: &P| self.retired.iter().any(|r| r == p.model_id());
+            let victim = (self.pending.iter().position(retired))
+                .or_else(|| {
+                    self.pending
+                        .iter()
+                        .position(|p| !self.pairing.model_allowed(p.model_id()))
+                })
                 .unwrap_or(0);
             self.pending.remove(victim);
         }
-        self.pending.push_back(model);
     }
 
     /// A model, prepared, to be the one in use: re-checked ([`verdict`](Self::verdict)),
@@ -216,21 +250,36 @@ impl<U: Candidate, P: Candidate + From<U>> ModelSession<U, P> {
     /// a new pairing or a reset re-checks the model in use (module docs). Call
     /// [`take_adoptable`](Self::take_adoptable) after it.
     pub fn heartbeat(&mut self, now: Nanos, frame_id: &str) -> Result<Beat, Foreign> {
+        let before = self.pairing.paired().and_then(|p| p.model_id.clone());
         let heard = self.pairing.heartbeat(now, frame_id)?;
         let (mut dropped, mut demoted) = (false, false);
+        let reset = matches!(heard, Heard::Reset { .. });
         if !matches!(heard, Heard::Paired) {
+            let now_named = self.pairing.paired().and_then(|p| p.model_id.clone());
+            self.retired.retain(|r| Some(r) != now_named.as_ref());
+            // Only a reset retires: the session itself moved on (a session
+            // paired before may come back and pair again).
+            if let Some(old) = before.filter(|old| reset && Some(old) != now_named.as_ref()) {
+                if self.retired.len() >= MAX_PENDING {
+                    self.retired.pop_front();
+                }
+                self.retired.push_back(old);
+            }
             self.order_forgotten = true;
             if let Some(c) = &self.current {
                 match self.pairing.model_is_paired(c.model_id(), c.revision()) {
                     Ok(()) => {}
-                    Err(NotYet::Ahead { .. }) => {
+                    // From before the paired session's reset: never again.
+                    Err(NotYet::OtherModel { .. }) if reset => {
+                        self.current = None;
+                        dropped = true;
+                    }
+                    // Another session's, or ahead: that session may pair again,
+                    // the announcement catch up.
+                    Err(_) => {
                         let c = self.current.take().expect("checked");
                         self.keep_pending(P::from(c));
                         demoted = true;
-                    }
-                    Err(_) => {
-                        self.current = None;
-                        dropped = true;
                     }
                 }
             }
@@ -363,8 +412,16 @@ mod tests {
         let mut s = session();
         s.heartbeat(0, "a/0;m").unwrap();
         s.keep_pending(M("m", 1));
+        // Of one id the highest PER_ID revisions.
         for r in 0..10 {
             s.keep_pending(M("x", r));
+        }
+        assert_eq!(s.pending().count(), 1 + PER_ID);
+        assert!(s.pending().any(|p| *p == M("x", 9)));
+        // Of many ids at most MAX_PENDING, the paired id's kept longest.
+        const IDS: [&str; 10] = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j"];
+        for id in IDS {
+            s.keep_pending(M(id, 1));
         }
         assert_eq!(s.pending().count(), MAX_PENDING);
         assert!(s.pending().any(|p| *p == M("m", 1)));

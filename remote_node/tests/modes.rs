@@ -261,6 +261,9 @@ fn goals_explicit_or_inferred() {
 fn model_revisions() {
     let mut r = Run::new(committing());
     let m = |rev| HsmmModel::from(&small_model(rev));
+    // Paired (a hand-written heartbeat: no model id, no revision announced);
+    // before any pairing an older revision would wait pending, not be refused.
+    r.c.handle_heartbeat(r.t);
     assert!(matches!(
         r.c.handle_model(r.t, &m(5)),
         Ok(ModelUpdate::Accepted { revision: 5, .. })
