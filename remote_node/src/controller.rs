@@ -874,6 +874,8 @@ impl RemoteController {
                 if self.models.current().is_some() {
                     Mode::Autonomous
                 } else {
+                    // set_mode clears the reason: set after it.
+                    self.set_mode(now, Mode::Hold);
                     self.set_reason("link lost and no model: holding");
                     Mode::Hold
                 }

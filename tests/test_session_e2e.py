@@ -1,0 +1,277 @@
+"""Never on a stale or foreign model (issue 20): the session bugs over DDS.
+
+The Rust nodes against Cyclone peers in this process (the `tests/world`
+simulator, heartbeat and latched model writers):
+
+1. `~/reset` of the operator: its heartbeat names the new model id
+   (`test_reset_heartbeat_names_the_new_model_id`: operator_node, the service
+   called as rmw_cyclonedds_cpp does), and a remote paired with it drops the
+   pre-reset model and, when the link then drops, holds instead of running the
+   old model's motion (`test_a_reset_drops_the_old_model`);
+2. an operator restart whose latched model reaches the remote before the first
+   heartbeat of the new pairing: kept pending and used once the pairing comes
+   (`test_a_model_before_its_pairing_is_adopted`);
+3. a foreign revision 2^64-1 of the operator's model id: never used, and the
+   operator's next revision, announced in its heartbeat, is
+   (`test_a_foreign_top_revision_pins_nothing`).
+
+Each fails against the binaries of main before issue 20 (docs/sessions.md says
+how that was checked).
+
+    tests/isolated.sh .venv/bin/python -m pytest -q tests/test_session_e2e.py
+"""
+
+import itertools
+import os
+import re
+import signal
+import socket
+import subprocess
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from cyclonedds.core import Policy
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl import types as t
+from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+import test_remote_e2e as e2e
+from world import ros_types as rt
+from world.sim import BaxterSim
+
+REPO = Path(__file__).resolve().parent.parent
+TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+# Other builds to compare (e.g. main's): REMOTE_NODE, OPERATOR_NODE.
+REMOTE = Path(os.environ.get("REMOTE_NODE", TARGET / "debug" / "remote_node"))
+OPERATOR = Path(os.environ.get("OPERATOR_NODE", TARGET / "debug" / "operator_node"))
+HSMM = TARGET / "debug" / "hsmm"
+_DOMAINS = itertools.count(int(os.environ.get("SESSION_DOMAIN_BASE", 120)))
+TOP = 2**64 - 1
+
+
+@pytest.fixture
+def domain_id():
+    if [name for _, name in socket.if_nameindex()] != ["lo"]:
+        pytest.fail("DDS tests must run in a private network namespace: "
+                    "tests/isolated.sh .venv/bin/python -m pytest tests/test_session_e2e.py")
+    return next(_DOMAINS) % 233
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built():
+    subprocess.run(["cargo", "build", "-q", "-p", "remote_node", "-p", "operator_node",
+                    "-p", "hsmm", "--bins"], cwd=REPO, check=True)
+    e2e.REMOTE = REMOTE
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    """A small learned model (hot-stab, seed 7, one demonstration a receptacle)."""
+    import json
+    from world import hotstab
+    demos = hotstab.generate(7, per_receptacle=1)
+    path = tmp_path_factory.mktemp("session") / "demos.json"
+    hotstab.write_demonstrations(path, demos)
+    out = subprocess.run([str(HSMM), "learn", "--demos", str(path), "--lambda", e2e.LAMBDA,
+                          "--gamma", e2e.GAMMA, "--model-id", "op"],
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+def statuses(world):
+    return [s for _, s in list(world.status.samples)]
+
+
+def wait_new_status(world, predicate, timeout):
+    """The first status satisfying `predicate` among those arriving from now."""
+    start = len(world.status.samples)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for _, s in list(world.status.samples)[start:]:
+            if predicate(s):
+                return s
+        assert world.node.proc.poll() is None, "remote_node died:\n" + world.node.log()
+        time.sleep(0.02)
+    raise AssertionError(f"no such status within {timeout} s; last: "
+                         f"{statuses(world)[-1:]}\n{world.node.log()[-4000:]}")
+
+
+def test_a_reset_drops_the_old_model(domain_id, model):
+    """Bug 1, the remote's half: the paired session names another model id (its
+    reset): the old model is dropped at once, and a link lost after it holds."""
+    world = e2e.World(domain_id)
+    try:
+        world.heartbeat.frame_id = "aaaa/1;old"
+        world.model_writer.write(e2e.model_message(model, revision=1, model_id="old"))
+        world.heartbeat.start()
+        world.wait_status(lambda s: s.model_id == "old" and s.mode == rt.RemoteStatus.MODE_TELEOP,
+                          30)
+        # ~/reset: the same session, a new model id, nothing published yet.
+        world.heartbeat.frame_id = "aaaa/0;new"
+        wait_new_status(world, lambda s: s.model_id == "" and s.mode == rt.RemoteStatus.MODE_TELEOP,
+                        10)
+        # The link drops: no model of the session, so hold, never autonomous.
+        world.heartbeat.pause()
+        held = wait_new_status(world, lambda s: s.mode == rt.RemoteStatus.MODE_HOLD, 10)
+        time.sleep(1.0)
+        seen = statuses(world)
+    finally:
+        code = world.close()
+    assert code == 0, world.node.log()
+    last_old = max(i for i, s in enumerate(seen) if s.model_id == "old")
+    after = seen[last_old + 1:]
+    assert all(s.model_id == "" for s in after), [(s.mode, s.model_id) for s in after]
+    assert not [s for s in after if s.mode == rt.RemoteStatus.MODE_AUTONOMOUS]
+    assert "no model" in held.reason, held.reason
+    assert "the paired operator was reset" in world.node.log()
+
+
+def test_a_model_before_its_pairing_is_adopted(domain_id, model):
+    """Bug 2: an operator restarted with --fresh publishes its latched model at
+    once; its heartbeats pair only after the old session's silence
+    (pairing_timeout): the model, there before them, is used then."""
+    world = e2e.World(domain_id, "--ros-args", "-p", "pairing_timeout:=1.0")
+    new_dp = None
+    try:
+        world.heartbeat.frame_id = "aaaa/3;first"
+        world.model_writer.write(e2e.model_message(model, revision=3, model_id="first"))
+        world.heartbeat.start()
+        world.wait_status(lambda s: s.model_id == "first" and s.revision == 3, 30)
+        # The restart: the old session falls silent; the new one's writer
+        # publishes at once, its heartbeats start at once (ignored for 1 s).
+        world.heartbeat.pause()
+        new_dp = rt.participant(domain_id)
+        writer = rt.writer(new_dp, "/hsmm/model", rt.HsmmModel, rt.latched())
+        writer.write(e2e.model_message(model, revision=1, model_id="second"))
+        time.sleep(0.3)  # the model arrives well before the pairing
+        world.heartbeat.frame_id = "bbbb/1;second"
+        world.heartbeat.resume()
+        wait_new_status(world, lambda s: s.model_id == "second" and s.revision == 1, 20)
+    finally:
+        code = world.close()
+        rt.close(new_dp)
+    assert code == 0, world.node.log()
+    log = world.node.log()
+    assert 'model kept pending: model id "second"' in log, log
+
+
+def test_a_foreign_top_revision_pins_nothing(domain_id, model):
+    """Bug 3: another participant publishes the operator's model id at revision
+    2^64-1 (no DDS Security): never used; the operator's next revision, which its
+    heartbeat announces, is."""
+    world = e2e.World(domain_id)
+    foreign_dp = None
+    try:
+        world.heartbeat.frame_id = "aaaa/610;op"
+        world.model_writer.write(e2e.model_message(model, revision=610, model_id="op"))
+        world.heartbeat.start()
+        world.wait_status(lambda s: s.revision == 610, 30)
+        foreign_dp = rt.participant(domain_id)
+        forged = rt.writer(foreign_dp, "/hsmm/model", rt.HsmmModel, rt.latched())
+        forged.write(e2e.model_message(model, revision=TOP, model_id="op"))
+        # Until the remote has seen it (its log says it waits).
+        deadline = time.monotonic() + 20
+        while "model kept pending" not in world.node.log() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        world.heartbeat.frame_id = "aaaa/611;op"
+        world.model_writer.write(e2e.model_message(model, revision=611, model_id="op"))
+        wait_new_status(world, lambda s: s.revision == 611, 20)
+        time.sleep(0.5)
+        seen = statuses(world)
+    finally:
+        code = world.close()
+        rt.close(foreign_dp)
+    assert code == 0, world.node.log()
+    assert TOP not in {s.revision for s in seen}
+    assert seen[-1].revision == 611
+
+
+# ------------------------------------------------ ~/reset as rclpy would call it
+
+@dataclass
+class TriggerRequest(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Request_"):
+    """std_srvs/Trigger request with rmw_cyclonedds_cpp's request header."""
+
+    client_guid: t.uint64 = 0
+    sequence: t.int64 = 0
+    structure_needs_at_least_one_member: t.uint8 = 0
+
+
+@dataclass
+class TriggerResponse(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Response_"):
+    client_guid: t.uint64 = 0
+    sequence: t.int64 = 0
+    success: bool = False
+    message: str = ""
+
+
+def service_qos():
+    return Qos(Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)),
+               Policy.Durability.Volatile, Policy.History.KeepLast(10),
+               Policy.DataRepresentation(use_cdrv0_representation=True))
+
+
+def call_trigger(dp, service, timeout=30.0):
+    """Calls a std_srvs/Trigger service; (success, message)."""
+    qos = service_qos()
+    req_topic = Topic(dp, f"rq{service}Request", TriggerRequest, qos=qos)
+    rep_topic = Topic(dp, f"rr{service}Reply", TriggerResponse, qos=qos)
+    writer = DataWriter(dp, req_topic, qos=qos)
+    reader = DataReader(dp, rep_topic, qos=qos)
+    guid = 0x5E55_1011_2020_0001
+    deadline = time.monotonic() + timeout
+    # Discovery: wait for the server's request reader, then ask (again, until
+    # an answer comes: a request before its reply writer matched us is lost).
+    sequence = 0
+    while time.monotonic() < deadline:
+        if writer.get_matched_subscriptions() and reader.get_matched_publications():
+            sequence += 1
+            writer.write(TriggerRequest(client_guid=guid, sequence=sequence))
+            until = time.monotonic() + 3.0
+            while time.monotonic() < until:
+                for r in reader.take(N=10):
+                    if getattr(r, "client_guid", None) == guid:
+                        return r.success, r.message
+                time.sleep(0.05)
+        time.sleep(0.1)
+    raise AssertionError(f"no reply from {service}")
+
+
+def test_reset_heartbeat_names_the_new_model_id(domain_id, tmp_path):
+    """Bug 1, the operator's half: after `~/reset` its heartbeat names the new
+    model id (it kept naming the old one)."""
+    sim = BaxterSim(domain_id).start()
+    dp = rt.participant(domain_id)
+    beats = rt.Collector(rt.reader(dp, "/teleop/heartbeat", rt.Header, rt.ros_default()))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), NO_COLOR="1",
+               RUST_LOG="info,rustdds=error,ros2_client=error")
+    proc = subprocess.Popen([str(OPERATOR), "--fresh", "--model-file", str(tmp_path / "m.json")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        assert beats.wait_for(lambda v: len(v) >= 3, 30), "no heartbeat\n" + "".join(lines)
+        before = beats.values()[-1].frame_id.split(";", 1)[1]
+        ok, message = call_trigger(dp, "/operator_node/reset")
+        assert ok, message
+        new_id = re.search(r"new model (\S+);", message).group(1)
+        assert new_id != before
+        assert beats.wait_for(
+            lambda v: v and v[-1].frame_id.split(";", 1)[1] == new_id, 10), \
+            (new_id, [b.frame_id for b in beats.values()[-3:]])
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+        code = proc.wait(timeout=20)
+        beats.stop()
+        rt.close(dp)
+        sim.stop()
+    assert code == 0, "".join(lines)
