@@ -13,8 +13,15 @@
 //!               -r from:=to --params-file FILE --log-level LEVEL]
 //! ```
 //! Every failure to start is one line on stderr, `operator_node: error: …`, exit 1.
+//!
+//! Beside it: `cli` (flags and parameters into `Settings`), `startup` (resume or
+//! start fresh from the model file), `link` (the outputs: model, heartbeat,
+//! commands, saves) and `ros_services` (the node's services and parameters).
 
+mod cli;
+mod link;
 mod ros_services;
+mod startup;
 
 use rosnode::topics::{non_blocking, publisher, subscription};
 use std::path::{Path, PathBuf};
@@ -24,58 +31,15 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, Context as _, Result};
 use clap::Parser;
 use futures::StreamExt;
-use hsmm::Model;
+use link::{refuse_undecodable, Link};
 use msgs::qos;
 use msgs::{Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, StdString, Time};
-use operator_node::persist::{self, Decision, PublishGate, SaveDone, Saver};
-use operator_node::{trajectory, Config, GoalNamed, OperatorSession, Output, Settings, Start};
-use rand::SeedableRng;
-use ros2_client::{Node, Publisher, WriteError};
-use rosnode::{ParamSource, Parameters, RosArgs};
-use serde_yaml_ng::Value;
-use tracing::{debug, error, info, warn};
+use operator_node::persist::{self, SaveDone, Saver};
+use operator_node::{trajectory, GoalNamed, OperatorSession, Settings, Start};
+use ros2_client::{Node, Publisher};
+use tracing::{error, info, warn};
 
-/// Command-line flags; each overrides the parameter of the same name.
-#[derive(Parser, Debug)]
-#[command(
-    name = "operator_node",
-    version,
-    about = "Learns the HSMM online from the operator arm and publishes it when it changes"
-)]
-struct Cli {
-    /// Start from scratch: an existing model file is kept aside (parameter `fresh`).
-    #[arg(long)]
-    fresh: bool,
-    /// Model file (parameter `model_file`).
-    #[arg(long)]
-    model_file: Option<String>,
-    /// DP-means distance threshold λ (parameter `lambda`).
-    #[arg(long, allow_negative_numbers = true)]
-    lambda: Option<f64>,
-    /// Covariance regulariser γ (parameter `gamma`).
-    #[arg(long, allow_negative_numbers = true)]
-    gamma: Option<f64>,
-    /// Sampling period of the model, seconds (parameter `dt`).
-    #[arg(long, allow_negative_numbers = true)]
-    dt: Option<f64>,
-    /// Operator joints, comma-separated (parameter `joints`).
-    #[arg(long, value_delimiter = ',')]
-    joints: Option<Vec<String>>,
-    /// Turn automatic segmentation by motion off (parameter `segmentation.enabled`).
-    #[arg(long)]
-    no_auto_segmentation: bool,
-    /// Seed of the model-id generator (parameter `seed`).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// A ROS 2 parameter file, read before those given after `--ros-args`.
-    #[arg(long)]
-    params_file: Vec<PathBuf>,
-    /// Print the parameters in effect as YAML and exit.
-    #[arg(long)]
-    print_parameters: bool,
-}
-
-const NODE_NAME: &str = "operator_node";
+pub(crate) const NODE_NAME: &str = "operator_node";
 
 fn main() {
     rosnode::exit_on_error(NODE_NAME, run());
@@ -83,12 +47,12 @@ fn main() {
 
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
-    let cli = Cli::parse_from(own);
+    let cli = cli::Cli::parse_from(own);
     rosnode::init_tracing(ros.log_level.as_deref()).map_err(|e| anyhow!(e))?;
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
-    let (config, settings) = parameters(&cli, &ros, &node_name)?;
+    let (config, settings) = cli::parameters(&cli, &ros, &node_name)?;
     if cli.print_parameters {
-        print!("{}", serde_yaml_ng::to_string(&printable(&config)?)?);
+        print!("{}", serde_yaml_ng::to_string(&cli::printable(&config)?)?);
         return Ok(());
     }
     let domain_id = rosnode::domain_id_from_env()?;
@@ -103,7 +67,7 @@ fn run() -> Result<()> {
         }
         Err(e) => warn!(file = %path.display(), "cannot clean up temporary files: {e}"),
     }
-    let start = start_from_file(&path, &settings)?;
+    let start = startup::start_from_file(&path, &settings)?;
 
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -116,7 +80,7 @@ fn run() -> Result<()> {
         &namespace,
         &node_name,
         ros_services::table(&config)?,
-        Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
+        Box::new(|p: &rosnode::Parameters| ros_services::validate(p).map(|_| ())),
         ros_services::TRIGGERS,
     )?;
     let result = runtime.block_on(async {
@@ -137,114 +101,6 @@ fn run() -> Result<()> {
     drop(triggers);
     rosnode::shut_down(node, runtime, context);
     result
-}
-
-/// Files, `-p` overrides, clap flags (strongest), remapping: one `Settings`.
-fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(Config, Settings)> {
-    let mut sources: Vec<ParamSource> = cli
-        .params_file
-        .iter()
-        .cloned()
-        .map(ParamSource::File)
-        .collect();
-    sources.extend(ros.params.iter().cloned());
-    let mut p = Parameters::load_sources(node_name, &sources)?;
-    rosnode::take_use_sim_time(&mut p)?;
-    let f = |x: f64| Value::Number(x.into());
-    if cli.fresh {
-        p.set("fresh", Value::Bool(true));
-    }
-    if let Some(m) = &cli.model_file {
-        p.set("model_file", Value::String(m.clone()));
-    }
-    for (name, value) in [("lambda", cli.lambda), ("gamma", cli.gamma), ("dt", cli.dt)] {
-        if let Some(v) = value {
-            p.set(name, f(v));
-        }
-    }
-    if let Some(j) = &cli.joints {
-        p.set(
-            "joints",
-            Value::Sequence(j.iter().cloned().map(Value::String).collect()),
-        );
-    }
-    if cli.no_auto_segmentation {
-        p.set("segmentation.enabled", Value::Bool(false));
-    }
-    if let Some(s) = cli.seed {
-        p.set("seed", Value::Number(s.into()));
-    }
-    let mut config: Config = p.parse()?;
-    for topic in config.topics_mut() {
-        *topic = ros.remap(topic);
-    }
-    let settings = config.validate()?;
-    Ok((config, settings))
-}
-
-/// The parameters as a ROS 2 parameter file holds them (dotted names nested).
-fn printable(c: &Config) -> Result<Value> {
-    use serde_yaml_ng::Mapping;
-    let Value::Mapping(flat) = serde_yaml_ng::to_value(c)? else {
-        return Err(anyhow!("parameters are not a mapping"));
-    };
-    let mut params = Mapping::new();
-    for (key, value) in flat {
-        let key = key.as_str().unwrap_or_default().to_string();
-        let mut map = &mut params;
-        let mut parts: Vec<&str> = key.split('.').collect();
-        let last = parts.pop().unwrap_or_default();
-        for part in parts {
-            let entry = map
-                .entry(Value::from(part))
-                .or_insert_with(|| Value::Mapping(Mapping::new()));
-            map = entry.as_mapping_mut().ok_or_else(|| anyhow!("{key}"))?;
-        }
-        map.insert(Value::from(last), value);
-    }
-    let mut node = Mapping::new();
-    node.insert(Value::from("ros__parameters"), Value::Mapping(params));
-    let mut top = Mapping::new();
-    top.insert(Value::from(NODE_NAME), Value::Mapping(node));
-    Ok(Value::Mapping(top))
-}
-
-/// Loads the model file and decides how learning starts (see `persist`).
-fn start_from_file(path: &Path, settings: &Settings) -> Result<Start> {
-    let loaded = persist::load(path, settings);
-    let decision =
-        persist::decide(loaded, settings.fresh).map_err(|e| anyhow!("{}", e.one_line()))?;
-    Ok(match decision {
-        Decision::Resume(model) => {
-            info!(
-                file = %path.display(),
-                model_id = %rosnode::escape(&model.model_id),
-                revision = model.revision,
-                states = model.state_count(),
-                "resuming learning from the saved model"
-            );
-            Start::Resume(model)
-        }
-        Decision::Fresh | Decision::FreshSetAside(_) => {
-            if let Decision::FreshSetAside(kind) = decision {
-                let secs = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| d.as_secs());
-                let moved = persist::set_aside(path, kind, secs).with_context(|| {
-                    format!("cannot move the model file {} aside", path.display())
-                })?;
-                warn!(file = %path.display(), kept_as = %moved.display(), "starting fresh; the old model file was kept aside");
-            }
-            let model_id = match settings.seed {
-                Some(seed) => {
-                    operator_node::new_model_id(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed))
-                }
-                None => operator_node::new_model_id(&mut rand::rng()),
-            };
-            info!(file = %path.display(), %model_id, "learning from scratch");
-            Start::Fresh { model_id }
-        }
-    })
 }
 
 /// How long a model message that could not be sent waits before the next try.
@@ -308,20 +164,16 @@ async fn serve(
     let mut calls = pin!(triggers.calls());
     // Messages refused because they did not decode (truncated, malformed).
     let mut undecodable = 0u64;
-    let mut link = Link {
+    let mut link = Link::new(
         model_pub,
         heartbeat_pub,
         teleop_pub,
         joints,
-        pending_model: None,
-        dropped: 0,
-        path: path.to_path_buf(),
+        path.to_path_buf(),
         saver,
-        gate: PublishGate::default(),
-        models_sent: 0,
-        session_id: session_id[..16].to_string(),
-        model_id: model_id.clone(),
-    };
+        session_id[..16].to_string(),
+        model_id.clone(),
+    );
 
     loop {
         let t = now();
@@ -329,9 +181,8 @@ async fn serve(
             link.handle(out, session.intent());
         }
         let retry = link
-            .pending_model
-            .as_ref()
-            .map(|_| t + RETRY.as_nanos() as u64);
+            .has_pending_model()
+            .then(|| t + RETRY.as_nanos() as u64);
         let deadline = [session.poll_timeout(), retry].into_iter().flatten().min();
         let timer = async {
             match deadline {
@@ -407,7 +258,7 @@ async fn serve(
         link.handle(out, session.intent());
     }
     // The last save finishes (it is never abandoned), then its model goes out.
-    while link.gate.saving() {
+    while link.saving() {
         match saved.recv().await {
             Some(done) => link.saved(&mut session, done),
             None => break,
@@ -418,7 +269,7 @@ async fn serve(
     }
     // Give the last model a moment to reach the readers that are matched.
     let give_up = Instant::now() + Duration::from_secs(1);
-    while link.pending_model.is_some() && Instant::now() < give_up {
+    while link.has_pending_model() && Instant::now() < give_up {
         tokio::time::sleep(RETRY).await;
         link.retry_model();
     }
@@ -430,147 +281,10 @@ async fn serve(
         joint_states = s.joint_states,
         dropped = ?s.dropped,
         publications = s.publications,
-        models_sent = link.models_sent,
+        models_sent = link.models_sent(),
         saves = s.saves,
         undecodable,
         "stopped"
     );
     Ok(())
-}
-
-/// A message whose payload did not decode (truncated, malformed) is refused:
-/// counted, and logged with its topic (the 1st, 2nd, 4th, 8th, ... time).
-fn refuse_undecodable(count: &mut u64, what: &str, topic: &str, e: impl std::fmt::Display) {
-    *count += 1;
-    if count.is_power_of_two() {
-        warn!(topic, refused = *count, "{what} not decoded, refused: {e}");
-    }
-}
-
-/// The outputs' side: publishers and the model file.
-struct Link {
-    model_pub: Publisher<HsmmModel>,
-    heartbeat_pub: Publisher<Header>,
-    teleop_pub: Publisher<JointState>,
-    joints: Vec<String>,
-    /// A model message that met a full send window; the newest replaces it.
-    pending_model: Option<HsmmModel>,
-    /// Heartbeats and teleop commands that met a full send window.
-    dropped: u64,
-    path: PathBuf,
-    /// Writes the model file on its own thread.
-    saver: Saver,
-    /// Models to publish, each waiting for its save.
-    gate: PublishGate<Box<Model>>,
-    /// Model messages handed to DDS (fewer than the session's publications when
-    /// a newer revision replaced one still waiting for its save or a send window).
-    models_sent: u64,
-    /// The heartbeat's `frame_id` parts ([`msgs::HeartbeatFrame`]).
-    session_id: String,
-    model_id: String,
-}
-
-impl Link {
-    fn handle(&mut self, out: Output, intent: Option<msgs::Intent>) {
-        match out {
-            Output::SaveModel(model) => {
-                let ticket = self.saver.request(model);
-                self.gate.save_requested(ticket);
-            }
-            Output::PublishModel(model) => {
-                self.gate.publish(model);
-                self.release_model();
-            }
-            Output::Heartbeat => {
-                let beat = Header {
-                    stamp: Time::now(),
-                    frame_id: msgs::HeartbeatFrame::format_with(
-                        &self.session_id,
-                        &self.model_id,
-                        intent.as_ref(),
-                    ),
-                };
-                let r = self.heartbeat_pub.publish(beat);
-                self.lossy(r);
-            }
-            Output::TeleopCommand(cmd) => {
-                let stamp = if cmd.stamp == Time::ZERO {
-                    Time::now()
-                } else {
-                    cmd.stamp
-                };
-                let msg = JointState {
-                    header: Header {
-                        stamp,
-                        frame_id: String::new(),
-                    },
-                    name: self.joints.clone(),
-                    position: cmd.positions,
-                    velocity: cmd.velocities,
-                    effort: Vec::new(),
-                };
-                let r = self.teleop_pub.publish(msg);
-                self.lossy(r);
-            }
-        }
-    }
-
-    /// A save finished: log it, tell the session if it failed, publish what waited.
-    fn saved(&mut self, session: &mut OperatorSession, done: SaveDone) {
-        self.gate.save_done(done.ticket);
-        match done.result {
-            Ok(took) => debug!(
-                file = %self.path.display(),
-                revision = done.revision,
-                ms = took.as_secs_f64() * 1e3,
-                "model saved"
-            ),
-            Err(e) => {
-                error!(file = %self.path.display(), revision = done.revision, "cannot save the model: {e}");
-                session.handle_save_failed();
-            }
-        }
-        self.release_model();
-    }
-
-    /// Publishes the model whose save has finished, if one waits.
-    fn release_model(&mut self) {
-        if let Some(model) = self.gate.release() {
-            let msg = msgs::model_to_message(&model, Time::now());
-            debug!(
-                revision = msg.revision,
-                states = model.state_count(),
-                "publishing the model"
-            );
-            self.pending_model = Some(msg);
-            self.retry_model();
-        }
-    }
-
-    fn retry_model(&mut self) {
-        let Some(msg) = self.pending_model.take() else {
-            return;
-        };
-        match self.model_pub.publish(msg) {
-            Ok(()) => self.models_sent += 1,
-            Err(WriteError::WouldBlock { data }) => self.pending_model = Some(data),
-            Err(e) => error!("cannot publish the model: {e}"),
-        }
-    }
-
-    fn lossy<M>(&mut self, result: std::result::Result<(), WriteError<M>>) {
-        match result {
-            Ok(()) => {}
-            Err(WriteError::WouldBlock { .. }) => {
-                self.dropped += 1;
-                if self.dropped.is_power_of_two() {
-                    warn!(
-                        dropped = self.dropped,
-                        "a reader is too slow: heartbeats or commands dropped"
-                    );
-                }
-            }
-            Err(e) => warn!("publish failed: {e}"),
-        }
-    }
 }

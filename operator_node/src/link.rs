@@ -1,0 +1,193 @@
+//! The operator's outputs on the wire and on disk: the model (published once its
+//! save has finished, retried when the send window is full), the heartbeat with
+//! the pairing's `frame_id`, and the teleoperation commands.
+
+use std::path::PathBuf;
+
+use hsmm::Model;
+use msgs::{Header, HsmmModel, JointState, Time};
+use operator_node::persist::{PublishGate, SaveDone, Saver};
+use operator_node::{OperatorSession, Output};
+use ros2_client::{Publisher, WriteError};
+use tracing::{debug, error, warn};
+
+/// A message whose payload did not decode (truncated, malformed) is refused:
+/// counted, and logged with its topic (the 1st, 2nd, 4th, 8th, ... time).
+pub fn refuse_undecodable(count: &mut u64, what: &str, topic: &str, e: impl std::fmt::Display) {
+    *count += 1;
+    if count.is_power_of_two() {
+        warn!(topic, refused = *count, "{what} not decoded, refused: {e}");
+    }
+}
+
+/// The outputs' side: publishers and the model file.
+pub struct Link {
+    model_pub: Publisher<HsmmModel>,
+    heartbeat_pub: Publisher<Header>,
+    teleop_pub: Publisher<JointState>,
+    joints: Vec<String>,
+    /// A model message that met a full send window; the newest replaces it.
+    pending_model: Option<HsmmModel>,
+    /// Heartbeats and teleop commands that met a full send window.
+    dropped: u64,
+    path: PathBuf,
+    /// Writes the model file on its own thread.
+    saver: Saver,
+    /// Models to publish, each waiting for its save.
+    gate: PublishGate<Box<Model>>,
+    /// Model messages handed to DDS (fewer than the session's publications when
+    /// a newer revision replaced one still waiting for its save or a send window).
+    models_sent: u64,
+    /// The heartbeat's `frame_id` parts ([`msgs::HeartbeatFrame`]).
+    session_id: String,
+    model_id: String,
+}
+
+impl Link {
+    /// Outputs on these publishers, saves through `saver` to `path`; the heartbeat
+    /// names the pairing `session_id` / `model_id`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        model_pub: Publisher<HsmmModel>,
+        heartbeat_pub: Publisher<Header>,
+        teleop_pub: Publisher<JointState>,
+        joints: Vec<String>,
+        path: PathBuf,
+        saver: Saver,
+        session_id: String,
+        model_id: String,
+    ) -> Link {
+        Link {
+            model_pub,
+            heartbeat_pub,
+            teleop_pub,
+            joints,
+            pending_model: None,
+            dropped: 0,
+            path,
+            saver,
+            gate: PublishGate::default(),
+            models_sent: 0,
+            session_id,
+            model_id,
+        }
+    }
+
+    /// A model message waits for a send window (retry it soon).
+    pub fn has_pending_model(&self) -> bool {
+        self.pending_model.is_some()
+    }
+
+    /// A save is still running.
+    pub fn saving(&self) -> bool {
+        self.gate.saving()
+    }
+
+    /// Model messages handed to DDS so far.
+    pub fn models_sent(&self) -> u64 {
+        self.models_sent
+    }
+
+    pub fn handle(&mut self, out: Output, intent: Option<msgs::Intent>) {
+        match out {
+            Output::SaveModel(model) => {
+                let ticket = self.saver.request(model);
+                self.gate.save_requested(ticket);
+            }
+            Output::PublishModel(model) => {
+                self.gate.publish(model);
+                self.release_model();
+            }
+            Output::Heartbeat => {
+                let beat = Header {
+                    stamp: Time::now(),
+                    frame_id: msgs::HeartbeatFrame::format_with(
+                        &self.session_id,
+                        &self.model_id,
+                        intent.as_ref(),
+                    ),
+                };
+                let r = self.heartbeat_pub.publish(beat);
+                self.lossy(r);
+            }
+            Output::TeleopCommand(cmd) => {
+                let stamp = if cmd.stamp == Time::ZERO {
+                    Time::now()
+                } else {
+                    cmd.stamp
+                };
+                let msg = JointState {
+                    header: Header {
+                        stamp,
+                        frame_id: String::new(),
+                    },
+                    name: self.joints.clone(),
+                    position: cmd.positions,
+                    velocity: cmd.velocities,
+                    effort: Vec::new(),
+                };
+                let r = self.teleop_pub.publish(msg);
+                self.lossy(r);
+            }
+        }
+    }
+
+    /// A save finished: log it, tell the session if it failed, publish what waited.
+    pub fn saved(&mut self, session: &mut OperatorSession, done: SaveDone) {
+        self.gate.save_done(done.ticket);
+        match done.result {
+            Ok(took) => debug!(
+                file = %self.path.display(),
+                revision = done.revision,
+                ms = took.as_secs_f64() * 1e3,
+                "model saved"
+            ),
+            Err(e) => {
+                error!(file = %self.path.display(), revision = done.revision, "cannot save the model: {e}");
+                session.handle_save_failed();
+            }
+        }
+        self.release_model();
+    }
+
+    /// Publishes the model whose save has finished, if one waits.
+    fn release_model(&mut self) {
+        if let Some(model) = self.gate.release() {
+            let msg = msgs::model_to_message(&model, Time::now());
+            debug!(
+                revision = msg.revision,
+                states = model.state_count(),
+                "publishing the model"
+            );
+            self.pending_model = Some(msg);
+            self.retry_model();
+        }
+    }
+
+    pub fn retry_model(&mut self) {
+        let Some(msg) = self.pending_model.take() else {
+            return;
+        };
+        match self.model_pub.publish(msg) {
+            Ok(()) => self.models_sent += 1,
+            Err(WriteError::WouldBlock { data }) => self.pending_model = Some(data),
+            Err(e) => error!("cannot publish the model: {e}"),
+        }
+    }
+
+    fn lossy<M>(&mut self, result: std::result::Result<(), WriteError<M>>) {
+        match result {
+            Ok(()) => {}
+            Err(WriteError::WouldBlock { .. }) => {
+                self.dropped += 1;
+                if self.dropped.is_power_of_two() {
+                    warn!(
+                        dropped = self.dropped,
+                        "a reader is too slow: heartbeats or commands dropped"
+                    );
+                }
+            }
+            Err(e) => warn!("publish failed: {e}"),
+        }
+    }
+}
