@@ -34,7 +34,7 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "launch_scripts"))
+sys.path[:0] = [str(HERE.parent / "research"), str(HERE.parent / "launch_scripts")]
 
 import compact  # noqa: E402
 from world import hotstab, reachturn  # noqa: E402

@@ -1,4 +1,4 @@
-"""The planar drawing example (the paper's Fig. 3, `launch_scripts/drawing.py`) run
+"""The planar drawing example (the paper's Fig. 3, `research/drawing.py`) run
 end to end with the debug `hsmm`: letters learned one after the other by
 `hsmm learn --resume`, three connecting demonstrations, one sampled motion.
 
@@ -21,7 +21,7 @@ from world import letters
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-sys.path.insert(0, str(REPO / "launch_scripts"))
+sys.path[:0] = [str(REPO / "research"), str(REPO / "launch_scripts")]
 import drawing  # noqa: E402
 
 TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))

@@ -223,7 +223,7 @@ fn env_list(key: &str, default: &str) -> Vec<f64> {
 /// ```
 ///
 /// With `GOAL_CALIBRATION_OUT=F` the same figures are written to `F` as JSON
-/// (`launch_scripts/reliability.py` draws the reliability diagram from it).
+/// (`research/reliability.py` draws the reliability diagram from it).
 #[test]
 #[ignore = "needs GOAL_EVAL_DIR (tests/data/make_goal_eval.py); minutes"]
 fn goal_calibration() {

@@ -3,9 +3,9 @@ after the other (`hsmm learn --resume`), stochastic reproductions of each letter
 then three connecting demonstrations, after which one sampled motion runs
 through all the letters. Writes four SVG panels and a summary into `--out`.
 
-    python launch_scripts/drawing.py --hsmm target/release/hsmm --out out/drawing
+    python research/drawing.py --hsmm target/release/hsmm --out out/drawing
 
-(`launch_scripts/drawing.sh` sets up the venv, builds and runs this.) Needs
+(`research/drawing.sh` sets up the venv, builds and runs this.) Needs
 PYTHONPATH to hold tests/ (for `world.letters`) and launch_scripts/ (for
 `scenario.svg`).
 """

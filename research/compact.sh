@@ -8,11 +8,11 @@
 # of demonstrations. No DDS (the learner is the node's own code, through `hsmm`).
 # Report: out/compact/report.md, report.json, growth.svg.
 #
-#   launch_scripts/compact.sh [--seeds 1-10] [--out DIR] [--no-growth] [--skip-old]
+#   research/compact.sh [--seeds 1-10] [--out DIR] [--no-growth] [--skip-old]
 # (--skip-old: Algorithm 1 only in the growth figure, not the table: the slow part.)
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 tests/setup_world.sh
 cargo build --release --quiet -p hsmm
-exec "$repo/.venv/bin/python" launch_scripts/compact.py "$@"
+exec "$repo/.venv/bin/python" research/compact.py "$@"

@@ -6,8 +6,8 @@ weight; the diagonal is perfect calibration.
     GOAL_EVAL_DIR=/tmp/ge_hot GOAL_CALIBRATION_OUT=/tmp/cal_hot.json GOAL_WEIGHTS=1,0.02 \\
       cargo test --release -p remote_node --test goal_accuracy goal_calibration -- --ignored
     (the same for /tmp/ge_rt -> /tmp/cal_rt.json)
-    python3 launch_scripts/reliability.py --skill "hot stab" /tmp/cal_hot.json \\
-        --skill "reach-and-turn" /tmp/cal_rt.json --out launch_scripts/figures/goal_reliability.svg
+    python3 research/reliability.py --skill "hot stab" /tmp/cal_hot.json \\
+        --skill "reach-and-turn" /tmp/cal_rt.json --out docs/figures/goal_reliability.svg
 
 Each input is what `goal_calibration` writes with GOAL_CALIBRATION_OUT; the
 goal window drawn is the node's default (0.25 s) unless --window says otherwise.
@@ -18,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "launch_scripts"))
 from scenario.svg import GREY, PALETTE, Axes, Canvas  # noqa: E402
 
 

@@ -12,7 +12,7 @@ demonstrations, and what each costs.
 
 Writes `report.md`, `report.json` and `fig7_em_vs_online.svg` into `--out`.
 
-    python launch_scripts/em_compare.py --hsmm target/release/hsmm --out out/em_compare
+    python research/em_compare.py --hsmm target/release/hsmm --out out/em_compare
 """
 
 import argparse

@@ -18,7 +18,7 @@ same code the operator node runs), traces the demonstrations through it with
 * the size of the model message (hsmm_msgs/HsmmModel, CDR, as Cyclone DDS writes it);
 * growth: K and the message size against the number of demonstrations.
 
-    launch_scripts/compact.sh [--seeds 1-10] [--out out/compact]
+    research/compact.sh [--seeds 1-10] [--out out/compact]
 
 writes report.json, report.md and SVG figures.
 """

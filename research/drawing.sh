@@ -5,11 +5,11 @@
 # all four stacked) plus summary.json and every stored model in out/drawing/.
 # No DDS: nothing here touches the network. ~1 min (mostly the release build).
 #
-#   launch_scripts/drawing.sh [--seed 1] [--out out/drawing]
+#   research/drawing.sh [--seed 1] [--out out/drawing]
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 tests/setup_world.sh
 cargo build --release --quiet -p hsmm
 PYTHONPATH="$repo/tests:$repo/launch_scripts" "$repo/.venv/bin/python" \
-    launch_scripts/drawing.py --hsmm "${CARGO_TARGET_DIR:-$repo/target}/release/hsmm" "$@"
+    research/drawing.py --hsmm "${CARGO_TARGET_DIR:-$repo/target}/release/hsmm" "$@"
