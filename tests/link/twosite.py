@@ -48,7 +48,7 @@ class TwoSites:
 
     def __init__(self, link, out_dir, domain_id, profile=None, say=print,
                  operator_params=None, remote_params=None, transport="dds",
-                 static_peers=False):
+                 static_peers=False, operator_model=None):
         self.link = link
         # "dds": the sites' DDS meets across the link (discovery by multicast);
         # "zenoh-bridge": a zenoh/DDS bridge per site, only zenoh crosses
@@ -79,6 +79,8 @@ class TwoSites:
         # Unicast discovery of the other site (for a link without multicast): the
         # nodes get ROS_STATIC_PEERS, the sites' Cyclone monitors the same as peers.
         self.static_peers = static_peers
+        # the operator's model file (its first start is fresh)
+        self.operator_model = Path(operator_model or self.out / "operator_model.json")
 
     def __enter__(self):
         try:
@@ -126,7 +128,7 @@ class TwoSites:
             self.out / "sim_rem.log", env=env, cwd=REPO))
         self.operator = self.group.add(Proc(
             "operator_node", L.argv("op", nodes.operator_argv(
-                self.out / "operator_model.json", fresh=True, profile=self.profile,
+                self.operator_model, fresh=True, profile=self.profile,
                 heartbeat=True, extra=self.operator_params,
                 params=self.config.get("operator_node"))),
             self.out / "operator_node.log", env=node_env("op"), cwd=REPO))
