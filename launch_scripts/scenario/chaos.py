@@ -200,6 +200,12 @@ class Campaign:
             if self.violation is None:
                 self.violation = {"invariant": invariant, "detail": detail,
                                   "after_faults": len(self.done_faults)}
+                try:  # what the sites saw last, for the diagnosis
+                    n, _ = self.sites.rem.counts()
+                    self.violation["last_statuses"] = self.sites.rem.statuses(max(0, n - 40))
+                    self.violation["last_models"] = self.sites.op.models()[-5:]
+                except Exception as e:
+                    self.violation["last_statuses"] = f"unavailable: {e}"
 
     def disk_revision(self, model_id):
         try:
