@@ -160,6 +160,11 @@ pub struct RemoteController {
     rng: ChaCha8Rng,
     mode: Mode,
     status_due_to_change: bool,
+    /// Statuses of modes entered and left before a status reported them (two
+    /// changes within one tick): every mode entered is reported, in order.
+    unreported: VecDeque<Status>,
+    /// The mode was entered after the last status.
+    mode_unreported: bool,
     events: VecDeque<Event>,
     last_heartbeat: Option<Nanos>,
     /// First heartbeat after the last gap longer than the timeout.
@@ -202,6 +207,8 @@ impl RemoteController {
             to_prepare: None,
             mode: Mode::Waiting,
             status_due_to_change: false,
+            unreported: VecDeque::new(),
+            mode_unreported: false,
             events: VecDeque::new(),
             last_heartbeat: None,
             streak_start: 0,
@@ -631,7 +638,7 @@ impl RemoteController {
     /// [`poll_status`](Self::poll_status) next.
     /// 0 when a status is due at once (after a mode change).
     pub fn poll_timeout(&self) -> Nanos {
-        if self.status_due_to_change {
+        if self.status_due_to_change || !self.unreported.is_empty() {
             return 0;
         }
         self.next_tick.min(self.next_status)
@@ -677,10 +684,14 @@ impl RemoteController {
     }
 
     /// A status report, if one is due at `now` (the status period elapsed, or the
-    /// mode changed). In teleop a periodic report starts the next estimate of
+    /// mode changed; a mode entered and left within one tick has a report of its
+    /// own, before the one of the mode after it: call until `None`). In teleop a periodic report starts the next estimate of
     /// the goal belief, which the ticks of the status period that follows carry
     /// out a few samples at a time (the report after shows it).
     pub fn poll_status(&mut self, now: Nanos) -> Option<Status> {
+        if let Some(s) = self.unreported.pop_front() {
+            return Some(s);
+        }
         let periodic = now >= self.next_status;
         if !periodic && !self.status_due_to_change {
             return None;
@@ -695,6 +706,7 @@ impl RemoteController {
             }
         }
         self.status_due_to_change = false;
+        self.mode_unreported = false;
         Some(self.status(now))
     }
 
@@ -910,6 +922,13 @@ impl RemoteController {
             from: self.mode,
             to,
         });
+        if self.mode_unreported && self.unreported.len() < 8 {
+            // The mode being left was entered since the last status: report it
+            // before it goes (a tick changes the mode at most a few times).
+            let left = self.status(now);
+            self.unreported.push_back(left);
+        }
+        self.mode_unreported = true;
         if to == Mode::Autonomous {
             // Plan afresh from where the arm is now (the last plan is kept until
             // then, for inspection).

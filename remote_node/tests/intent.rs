@@ -140,6 +140,33 @@ fn at_the_branch_point_the_remote_waits_instead_of_guessing() {
     }
 }
 
+/// Autonomous → hold within one tick (the plan waits at the branch point at
+/// once): the autonomous mode still has a status of its own (issue 20: it never
+/// showed on `/remote/status`), every mode entered is reported in order.
+#[test]
+fn every_mode_entered_is_reported() {
+    let model = small_model(1);
+    let o = run(
+        &RemoteParams::default(),
+        mean(&model, 1),
+        &frame(None, "small"),
+        2_000,
+        6_000,
+    );
+    let entered: Vec<Mode> = o
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            Event::ModeChanged { to, .. } => Some(*to),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(entered, [Mode::Teleop, Mode::Autonomous, Mode::Hold]);
+    let mut reported: Vec<Mode> = o.statuses.iter().map(|s| s.mode).collect();
+    reported.dedup();
+    assert_eq!(reported, entered);
+}
+
 #[test]
 fn the_operators_intent_names_the_goal() {
     let model = small_model(1);

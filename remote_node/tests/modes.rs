@@ -158,6 +158,8 @@ fn without_a_model_the_arm_holds() {
         .map(|i| (r.arm.q[i] - held[i]).abs())
         .fold(0.0, f64::max);
     assert!(moved < 1e-9, "{moved}");
+    // The hold says why (issue 20: the reason was empty).
+    assert_eq!(r.c.status(r.t).reason, "link lost and no model: holding");
 }
 
 #[test]
