@@ -114,9 +114,12 @@ def test_a_reset_drops_the_old_model(domain_id, model):
         world.wait_status(lambda s: s.model_id == "old" and s.mode == rt.RemoteStatus.MODE_TELEOP,
                           30)
         # ~/reset: the same session, a new model id, nothing published yet.
+        # Dropped at once: well within pairing_timeout (3 s), after which any
+        # remote would pair afresh.
+        reset_at = len(world.status.samples)
         world.heartbeat.frame_id = "aaaa/0;new"
         wait_new_status(world, lambda s: s.model_id == "" and s.mode == rt.RemoteStatus.MODE_TELEOP,
-                        10)
+                        2.0)
         # The link drops: no model of the session, so hold, never autonomous.
         world.heartbeat.pause()
         held = wait_new_status(world, lambda s: s.mode == rt.RemoteStatus.MODE_HOLD, 10)
@@ -125,10 +128,13 @@ def test_a_reset_drops_the_old_model(domain_id, model):
     finally:
         code = world.close()
     assert code == 0, world.node.log()
+    # From the reset on: never autonomous (on the old model or any); once
+    # dropped, the old model never again.
+    assert not [s for s in seen[reset_at:] if s.mode == rt.RemoteStatus.MODE_AUTONOMOUS], \
+        [(s.mode, s.model_id) for s in seen[reset_at:]]
     last_old = max(i for i, s in enumerate(seen) if s.model_id == "old")
     after = seen[last_old + 1:]
     assert all(s.model_id == "" for s in after), [(s.mode, s.model_id) for s in after]
-    assert not [s for s in after if s.mode == rt.RemoteStatus.MODE_AUTONOMOUS]
     assert "no model" in held.reason, held.reason
     assert "the paired operator was reset" in world.node.log()
 

@@ -227,7 +227,10 @@ mod tests {
         let f = HeartbeatFrame::format_announcing("0a1b", "m;x", 611, None);
         assert_eq!(f, "0a1b/611;m;x");
         let p = HeartbeatFrame::parse(&f);
-        assert_eq!((p.session, p.model_id, p.revision), ("0a1b", Some("m;x"), Some(611)));
+        assert_eq!(
+            (p.session, p.model_id, p.revision),
+            ("0a1b", Some("m;x"), Some(611))
+        );
         assert_eq!(p.intent, None);
         let i = Intent {
             revision: 9,

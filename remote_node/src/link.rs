@@ -458,10 +458,7 @@ fn start_preparing(
 }
 
 /// Starts converting, validating and preparing a model off the loop.
-fn spawn_preparation(
-    controller: &RemoteController,
-    msg: std::sync::Arc<HsmmModel>,
-) -> Preparation {
+fn spawn_preparation(controller: &RemoteController, msg: std::sync::Arc<HsmmModel>) -> Preparation {
     let settings = controller.settings().clone();
     let cancel = Cancel::new();
     let token = cancel.clone();
@@ -562,7 +559,10 @@ fn log_event(event: &Event, warnings: &mut RateLimiter) {
             dropped_model,
             ..
         } => {
-            let name = |m: &Option<String>| -> String { m.as_deref().map_or("(any)".into(), |s| escape(s).into_owned()) };
+            let name = |m: &Option<String>| -> String {
+                m.as_deref()
+                    .map_or("(any)".into(), |s| escape(s).into_owned())
+            };
             warn!(
                 session = %escape(session),
                 from = %name(from),

@@ -83,7 +83,9 @@ pub enum NotYet {
     #[error("model id {model_id:?} is not the paired operator's ({paired:?})")]
     OtherModel { model_id: String, paired: String },
     /// A revision the paired session has not announced.
-    #[error("revision {revision} is ahead of revision {announced} that the paired operator announced")]
+    #[error(
+        "revision {revision} is ahead of revision {announced} that the paired operator announced"
+    )]
     Ahead { revision: u64, announced: u64 },
 }
 

@@ -174,8 +174,8 @@ impl<U: Candidate, P: Candidate + From<U>> ModelSession<U, P> {
                         || self.pairing.paired().is_some_and(|p| p.announced.is_some()) =>
                 {
                     Err(Stale {
-                    model_id: model_id.to_string(),
-                    revision,
+                        model_id: model_id.to_string(),
+                        revision,
                         current: c.revision(),
                     })
                 }

@@ -317,4 +317,3 @@ proptest! {
         prop_assert_eq!(w.remote.current().cloned(), w.latest(), "ops {:?}", ops);
     }
 }
-
