@@ -579,7 +579,8 @@ def declared_goal_rides_on_the_heartbeat(domain):
     """/operator/goal (issue 12): an end state of the model becomes the intent in
     every heartbeat's frame_id, `<session>/<revision>,<state>,1;<model_id>`; a
     state that is not an end state is refused with a warning and sends none; -1
-    clears it."""
+    clears it (the heartbeat then announces the revision alone,
+    `<session>/<revision>;<model_id>`)."""
     from world import hotstab
     from world import ros_types as rt
     from world.demonstrator import Demonstrator
@@ -628,7 +629,9 @@ def declared_goal_rides_on_the_heartbeat(domain):
         t = time.monotonic_ns()
         time.sleep(0.5)
         after = frames_since(t + 100_000_000)
-        assert after and all("/" not in f.split(";")[0] for f in after), after[-3:]
+        # Cleared: no intent, the revision still announced (issue 20).
+        assert after and all(f.split(";")[0].endswith(f"/{model.revision}") for f in after), \
+            after[-3:]
         print(f"intent {want!r} on the heartbeat, refused {not_end}, cleared")
         assert node.stop() == 0
     finally:
