@@ -4,7 +4,7 @@ demonstrations, and what each costs.
 1. Six training demonstrations (seed 1, two per receptacle) and six held-out ones
    (seed 2) from `world.hotstab`.
 2. Online: `hsmm learn` as Algorithm 1 (lambda 0.04, gamma 1e-4; not the operator's
-   rest-aware default, whose shared states EM has no counterpart for). Batch:
+   rest-aware default). Batch:
    `hsmm em` initialised from the online model, and from k-means++ with the same K.
 3. `hsmm compare` of online vs each EM model on the training and held-out data.
 4. Cost: online learning and EM (from the online model; a fixed number of

@@ -16,6 +16,8 @@
 //! extended narrow finger, `finger_length` = 0.1127 m) and the Baxter SDK (joint
 //! names, neutral pose).
 
+#![warn(missing_docs)]
+
 pub mod joints;
 pub mod kinematics;
 pub mod mirror;

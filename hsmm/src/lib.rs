@@ -30,6 +30,8 @@
 //!   both share (log-densities, regularised M-step, k-means++).
 //! - [`compare`]: two models of the same data side by side (Hungarian matching).
 
+#![warn(missing_docs)]
+
 pub mod bounds;
 pub mod compare;
 pub mod duration;

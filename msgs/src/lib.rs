@@ -25,6 +25,8 @@
 //! `baxter_core_msgs` (as in `baxter_common_ros2`); `msgs/hsmm_msgs/msg/`. Wire
 //! format and QoS facts: `shared/notes/ros2-wire.md`.
 
+#![warn(missing_docs)]
+
 pub mod baxter_core_msgs;
 pub mod builtin_interfaces;
 pub mod context;

@@ -24,6 +24,8 @@
 //!   save. The only file I/O.
 //! - [`warn`]: rate-limited warnings about bad input.
 
+#![warn(missing_docs)]
+
 pub mod persist;
 pub mod resample;
 pub mod segment;

@@ -26,6 +26,8 @@
 //! - [`output`]: commands and status, and their ROS messages.
 //! - [`warn`]: rate-limited warnings; [`time`]: monotonic nanoseconds.
 
+#![warn(missing_docs)]
+
 pub mod autonomy;
 pub mod config;
 pub mod controller;

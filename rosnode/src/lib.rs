@@ -26,6 +26,8 @@
 //!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
 //!   in one place.
 
+#![warn(missing_docs)]
+
 pub mod args;
 pub mod logging;
 pub mod param_table;
