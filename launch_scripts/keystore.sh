@@ -15,7 +15,7 @@
 #                     key.pem     its private key (unencrypted, mode 600)
 #                     identity_ca.cert.pem, permissions_ca.cert.pem, governance.p7s (links)
 #                     permissions.xml, .p7s   may publish/subscribe every topic on domains
-#                                 0-232 (KEYSTORE_DOMAINS="0 232" to narrow), signed
+#                                 0-230 (KEYSTORE_DOMAINS="0 230"; Cyclone DDS refuses a domain above 230), signed
 #
 # Keys are ECDSA P-256 in PKCS#8 PEM (RustDDS reads no other form), signatures SHA-256 (what SROS2 makes, and what both RustDDS and
 # Cyclone DDS accept). The governance: no unauthenticated participants, join access
