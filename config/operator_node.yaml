@@ -12,8 +12,8 @@ operator_node:
     # DP-means distance threshold lambda (rad, Euclidean over the joints) and
     # covariance regulariser gamma (rad^2), Algorithm 1 of the paper. With rest-aware
     # learning (below) lambda only sets how coarse the start and the motion are;
-    # 0.2 lets demonstrations of the same goal share their states (README: "Compact
-    # models", measured on two skills).
+    # 0.2 lets demonstrations of the same goal share their states (docs/compact-models.md,
+    # measured on two skills).
     lambda: 0.2
     gamma: 1.0e-4
     # Rest-aware learning (hsmm::rest): each sample is labelled start / motion / rest
@@ -30,12 +30,12 @@ operator_node:
       time_constant: 0.05   # s: low-pass filter of the speed
       # Merge two states of one kind whose means come within their threshold
       # (lambda, rest.lambda) and that no transition joins; exact (as if their
-      # samples had gone to one state). README: "Compact models".
+      # samples had gone to one state). docs/learner.md.
       merge: true
       # Progress-aware assignment (rad/s; 0: off): a motion sample is assigned on
       # [q, progress_beta * p], p the seconds since the motion began; each state keeps
       # its samples' mean p (the Gaussians stay over q). Demonstrations of one goal
-      # then share their motion states (README: "Compact models").
+      # then share their motion states (docs/learner.md).
       progress_beta: 0.3
     # Cap on the number of states (the remote refuses larger models); at the cap a
     # sample joins its nearest state, with a warning.

@@ -50,7 +50,7 @@ remote_node:
     horizon: 60.0
     situation_window: 0.25
 
-    # Goal inference and the confidence gate (README, "Goals"): the goal
+    # Goal inference and the confidence gate (docs/goals.md): the goal
     # posterior over goal_window s of the arm's motion, each sample's
     # log-likelihood weighed by goal_evidence_weight (1: every sample an
     # independent observation, which is overconfident); an inferred goal is

@@ -174,7 +174,7 @@ def dense_message_size(model):
 
 
 def message_sizes(hsmm, seed):
-    """CDR bytes of HsmmModel, dense (before) and sparse (now), for the README's
+    """CDR bytes of HsmmModel, dense (before) and sparse (now), for docs/compact-models.md's
     cases: each skill at its few and many demonstrations, under every config."""
     print("| skill | learner | demos | K | non-zero a_ij | dense B | sparse B | change |")
     print("|---|---|---|---|---|---|---|---|")

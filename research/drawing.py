@@ -177,7 +177,7 @@ def draw(out, letter_demos, model, ranges, samples, connections, joined_model,
             ax.line(d[:, 0], d[:, 1], stroke=LIGHT, width=1.0)
     ax.line(joined[:, 0], joined[:, 1], stroke=PALETTE[0], width=1.6)
     panels.append(c.save(out / "panel_d_joined.svg"))
-    # All four stacked, for the README.
+    # All four stacked, for docs/paper-figures.md.
     body = []
     for n, p in enumerate(panels):
         text = Path(p).read_text()

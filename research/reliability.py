@@ -1,4 +1,4 @@
-"""The reliability diagram of the remote's goal posterior (README, "Goals"): the
+"""The reliability diagram of the remote's goal posterior (docs/goals.md): the
 top goal probability at the switch (binned, mean per bin) against how often that
 goal was right, per skill, untempered (evidence weight 1) and with the default
 weight; the diagonal is perfect calibration.

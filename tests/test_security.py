@@ -20,7 +20,7 @@ The nodes secured with an SROS2-layout keystore made by `launch_scripts/keystore
   keystore's governance (SROS2's: payloads encrypted too, `data_protection_kind`
   ENCRYPT), with it named explicitly, and with the payload left to the submessage's
   encryption (`KEYSTORE_DATA_PROTECTION=NONE`). The first two fail without RustDDS
-  patch 8 (README "Security"): a DATA submessage's encrypted payload did not
+  patch 8 (docs/security.md; vendor/PATCHES.md): a DATA submessage's encrypted payload did not
   decrypt, RustDDS to RustDDS, so the remote never paired.
 
     tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests/test_security.py -s
@@ -381,7 +381,7 @@ def test_a_secured_rclpy_arm_teleoperates_and_another_ca_is_not_heard(
     assert o["joint_states"] > 100 and ours["heartbeats"] > 50, (result, arm_err[-2000:])
     assert ours["frame_id"].endswith(MODEL_ID), result
     # The remote's commands (the arm's joint states reaching it) are reported, not
-    # asserted: they were 0 in two of six runs (README, Security).
+    # asserted: they were 0 in two of six runs (docs/security.md).
     assert c["models_accepted"] == 1, result
     # Theirs (a valid certificate of another CA): nothing either way.
     assert theirs["foreign_heartbeats_sent"] == FOREIGN and theirs["heartbeats"] == 0, result

@@ -40,7 +40,7 @@ from scenario import nodes  # noqa: E402
 
 DOMAIN = 71
 # The node's default heartbeat_timeout (0.5 s): measured with no false switch on
-# this link (README, "Two sites and a satellite link"); TWO_SITE_HEARTBEAT_TIMEOUT
+# this link (docs/link.md); TWO_SITE_HEARTBEAT_TIMEOUT
 # tries another.
 REMOTE_PARAMS = ({"heartbeat_timeout": float(os.environ["TWO_SITE_HEARTBEAT_TIMEOUT"])}
                  if "TWO_SITE_HEARTBEAT_TIMEOUT" in os.environ else {})
@@ -78,7 +78,7 @@ def test_dexrov_link_model_cut_and_restore(tmp_path):
         rec = None
         for attempt in range(4):
             # The DexROV link makes the remote time out now and then while alive
-            # (see the README, "Two sites and a satellite link"), and its arm lags
+            # (see docs/link.md), and its arm lags
             # the operator's by the link's queue: a cut only counts if the remote
             # was in teleop with its gripper still MIN_LEFT or more from the target.
             trial_demo = hotstab.make_demonstration(rng, demo.receptacle)
@@ -134,7 +134,7 @@ def test_static_peers_discover_without_multicast(tmp_path):
 def test_no_discovery_without_multicast(tmp_path):
     """A WAN that carries no multicast (the filter drops every multicast datagram)
     and no ROS_STATIC_PEERS: the nodes never discover each other and the remote
-    never hears a heartbeat (README: what a WAN user needs)."""
+    never hears a heartbeat (docs/link.md, "What to set")."""
     cfg = {d: {**PROFILES["dexrov"][d], "mcast_ports": []} for d in ("up", "down")}
     with Link(tmp_path / "link", seed=5, config=cfg) as link:
         s = TwoSites(link, tmp_path, DOMAIN + 1, say=print)

@@ -8,7 +8,7 @@ connection across the link (`link.zenoh_native`).
 It checks that the heartbeats and the models cross, that after a cut in both
 directions the heartbeats come back, and that nothing but that TCP connection was
 on the link. It does not check the latching of the model: the backend does not
-latch (README, "Zenoh (issue 11, items 2–3)"); the run reports it.
+latch (docs/link.md); the run reports it.
 
     tests/link/build_zenoh_native.sh
     tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider tests/test_two_site_zenoh_native.py -s

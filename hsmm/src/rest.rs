@@ -26,8 +26,8 @@
 //! **Merging** ([`RestParams::merge`], off unless chosen): DP-means means move as
 //! they learn, so two states of one kind can come to lie within their kind's
 //! threshold of each other; a sample near both then goes to whichever is nearer,
-//! and demonstrations of one goal end up in different states (README, "Compact
-//! models": on the reach-and-turn skill, merging leaves 3–6 motion and 0–4 rest
+//! and demonstrations of one goal end up in different states (docs/compact-models.md:
+//! on the reach-and-turn skill, merging leaves 3–6 motion and 0–4 rest
 //! states fewer, of 23–30). With merging, after every update the updated state
 //! is merged with the nearest state of its kind whose mean lies within the
 //! threshold, **if no transition joins the two** — then the merged statistics
@@ -50,7 +50,7 @@
 //! count-weighted mean — exact, since `p` depends only on the samples. The
 //! Gaussians stay over `q`: the model consumers see is unchanged. A demonstration
 //! that passes a place late (or early) thus keeps to its own states rather than
-//! joining another goal's that lie near in `q` (README, "Compact models").
+//! joining another goal's that lie near in `q` (docs/learner.md).
 
 use serde::{Deserialize, Serialize};
 

@@ -244,7 +244,7 @@ proptest! {
     }
 }
 
-/// Figures for the README (no assertion on time): the cost of screening and
+/// Figures for docs/hostile-input.md (no assertion on time): the cost of screening and
 /// preparing slow-mixing models off the loop, and the longest control tick
 /// with each installed.
 ///

@@ -171,7 +171,7 @@ fn check_all(params: &RemoteParams, label: &str, fractions: &[f64], goal_of: imp
 
 /// Inferred goals committed to whatever their probability (`goal_confidence`
 /// at its floor): the reproduction itself, late enough in the reach for the
-/// arm's own motion to tell the receptacles apart (see the README for how
+/// arm's own motion to tell the receptacles apart (see docs/goals.md for how
 /// early that is).
 fn ungated() -> RemoteParams {
     RemoteParams {

@@ -1,4 +1,4 @@
-"""table.json (from table.py) as the two README tables."""
+"""table.json (from table.py) as the two tables of README.md."""
 import json
 from pathlib import Path
 

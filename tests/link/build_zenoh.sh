@@ -11,7 +11,7 @@
 #
 # Cache: $HSMM_ZENOH_CACHE, else ${XDG_CACHE_HOME:-~/.cache}/hsmm-teleop/zenoh-1.10.2.
 # A first build: 22.5 CPU-minutes (60 min wall on 2 cores shared with other builds;
-# about 12-20 min on 2 free cores). See README, "Zenoh (issue 11, items 2-3)".
+# about 12-20 min on 2 free cores). See docs/link.md.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 src="$here/zenoh_bridge"

@@ -4,7 +4,7 @@
 # a cache outside the clone, and prints the binary's path. A no-op when the cache
 # holds a binary built from the same sources with the same rustc. Needs the network
 # the first time (crates.io), so run it OUTSIDE tests/isolated.sh. Not run by
-# tests/run.sh (README, "Zenoh (issue 11, items 2-3)").
+# tests/run.sh (docs/link.md).
 #
 #   tests/link/build_zenoh_native.sh          # build if needed, print the binary's path
 #   tests/link/build_zenoh_native.sh --check  # exit 0 if the cache is good, 1 if not

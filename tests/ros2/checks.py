@@ -299,7 +299,7 @@ def check_node_info():
 
 
 def check_topic_info():
-    """QoS as the README's topic table says."""
+    """QoS as the topic table of docs/nodes.md says."""
     out = ros2("topic", "info", "-v", "/hsmm/model")
     pub = out.split("Subscription count")[0]
     assert "Node name: operator_node" in pub, out
