@@ -144,10 +144,18 @@ impl FromStr for Arm {
 pub enum SelectError {
     /// `names` and the values differ in length (a malformed `JointState`).
     #[error("{names} joint names but {values} values: a JointState needs one value per name")]
-    LengthMismatch { names: usize, values: usize },
+    LengthMismatch {
+        /// Number of joint names.
+        names: usize,
+        /// Number of values.
+        values: usize,
+    },
     /// A joint of the arm is not among the names.
     #[error("joint {name} is missing from the message")]
-    MissingJoint { name: &'static str },
+    MissingJoint {
+        /// The missing joint.
+        name: &'static str,
+    },
 }
 
 /// One joint of an arm, shoulder to wrist.

@@ -27,7 +27,10 @@ pub fn mirror_joints(q: &JointVector) -> JointVector {
 pub enum MirrorError {
     /// The model's dimensions are not exactly one arm's joints `s0 … w2`.
     #[error("the model's dimensions {found:?} are not one arm's joints (left_s0 … left_w2 or right_s0 … right_w2, in that order)")]
-    NotAnArm { found: Vec<String> },
+    NotAnArm {
+        /// The model's dimension names.
+        found: Vec<String>,
+    },
     /// Mapping failed (cannot happen for a valid model: the mirror is orthogonal).
     #[error(transparent)]
     Map(#[from] hsmm::MapError),

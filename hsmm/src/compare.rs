@@ -13,6 +13,7 @@ use crate::model::Model;
 /// How well one model explains the data.
 #[derive(Debug, Clone, Serialize)]
 pub struct Fit {
+    /// The model's number of states `K`.
     pub states: usize,
     /// `log p(data)/N` under the HSMM ([`log_likelihood`]).
     pub hsmm_log_likelihood_per_sample: f64,
@@ -23,7 +24,9 @@ pub struct Fit {
 /// One matched pair of states.
 #[derive(Debug, Clone, Serialize)]
 pub struct Match {
+    /// The state of model `a`.
     pub a: usize,
+    /// The state of model `b` matched to it.
     pub b: usize,
     /// `‖μ^a − μ^b‖₂`.
     pub mean_distance: f64,
@@ -36,14 +39,21 @@ pub struct Match {
 /// The whole comparison (`hsmm compare`).
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
+    /// The number of samples `N` in the data.
     pub samples: usize,
+    /// How well model `a` explains the data.
     pub a: Fit,
+    /// How well model `b` explains the data.
     pub b: Fit,
     /// `min(K_a, K_b)` pairs, by increasing state of `a`.
     pub matches: Vec<Match>,
+    /// Mean of the matched pairs' `mean_distance`.
     pub mean_distance_mean: f64,
+    /// Largest matched pair's `mean_distance`.
     pub mean_distance_max: f64,
+    /// Mean of the matched pairs' `covariance_divergence`.
     pub covariance_divergence_mean: f64,
+    /// Mean of the matched pairs' `duration_mean_difference`.
     pub duration_mean_difference_mean: f64,
     /// `½ Σ_j |a_ij − b_{m(i)m(j)}|` averaged over matched `i` (total variation of
     /// the rows, successors outside the matching counted as mismatches).

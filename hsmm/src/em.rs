@@ -101,28 +101,55 @@ pub enum EmError {
     /// A sample has the wrong number of values.
     #[error("demonstration {sequence}, sample {sample}: {found} values, expected {expected}")]
     Dimension {
+        /// The demonstration, by index.
         sequence: usize,
+        /// The sample within it.
         sample: usize,
+        /// The number of values expected (the data's dimension).
         expected: usize,
+        /// The number of values found.
         found: usize,
     },
     /// A sample holds NaN or infinity.
     #[error("demonstration {sequence}, sample {sample}: not a finite number")]
-    NotFinite { sequence: usize, sample: usize },
+    NotFinite {
+        /// The demonstration, by index.
+        sequence: usize,
+        /// The sample within it.
+        sample: usize,
+    },
     /// A setting is out of range.
     #[error("setting {name} = {value} is out of range")]
-    BadSetting { name: &'static str, value: f64 },
+    BadSetting {
+        /// The setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
     /// More states asked for than there are samples.
     #[error("{states} states asked for, but only {samples} samples: use fewer states")]
-    TooFewSamples { states: usize, samples: usize },
+    TooFewSamples {
+        /// The number of states asked for.
+        states: usize,
+        /// The number of samples.
+        samples: usize,
+    },
     /// The model cannot explain a sequence at all (likelihood exactly zero).
     #[error(
         "demonstration {sequence} has zero likelihood under the model (no state path fits it)"
     )]
-    Impossible { sequence: usize },
+    Impossible {
+        /// The demonstration, by index.
+        sequence: usize,
+    },
     /// The starting model does not fit the data.
     #[error("the starting model has {model} dimensions, the demonstrations {data}")]
-    InitDimension { model: usize, data: usize },
+    InitDimension {
+        /// The starting model's dimension.
+        model: usize,
+        /// The demonstrations' dimension.
+        data: usize,
+    },
     /// The starting parameters are unusable.
     #[error("bad starting parameters: {0}")]
     BadInit(String),
@@ -139,7 +166,10 @@ pub enum Init<'a> {
     /// From seeded k-means++ with this many states: Gaussians of the clusters,
     /// starts, transitions, ends and durations counted on the label sequences with
     /// a pseudo-count of 0.1 everywhere (so that EM can still change the graph).
-    KMeans { states: usize },
+    KMeans {
+        /// The number of states `K`.
+        states: usize,
+    },
 }
 
 /// What [`fit`] returns.

@@ -82,7 +82,9 @@ pub enum FileError {
     /// Not a JSON document of the model format; `path` says where (e.g. `means[0][1]`).
     #[error("not a valid model file: {}{source}", at(path))]
     Parse {
+        /// Where in the document (e.g. `means[0][1]`); empty at the top level.
         path: String,
+        /// The JSON error.
         source: serde_json::Error,
     },
 }

@@ -83,12 +83,16 @@ pub fn log_densities(
 /// over E-steps: `n = Σ w_t`, `s = Σ w_t ξ_t`, `S = Σ w_t ξ_t ξ_tᵀ`.
 #[derive(Debug, Clone)]
 pub struct Moments {
+    /// `n = Σ w_t`.
     pub weight: f64,
+    /// `s = Σ w_t ξ_t`.
     pub sum: DVector<f64>,
+    /// `S = Σ w_t ξ_t ξ_tᵀ`.
     pub outer: DMatrix<f64>,
 }
 
 impl Moments {
+    /// No samples yet, in `d` dimensions.
     pub fn zeros(d: usize) -> Self {
         Self {
             weight: 0.0,

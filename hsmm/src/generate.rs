@@ -26,7 +26,12 @@ pub enum Start {
     Distribution(Vec<f64>),
     /// A given state in which `elapsed` steps have already been spent: the rest of
     /// the stay is drawn from `p_i(elapsed + r)`, renormalised.
-    Elapsed { state: usize, elapsed: usize },
+    Elapsed {
+        /// The state.
+        state: usize,
+        /// Steps already spent in it.
+        elapsed: usize,
+    },
     /// The situation estimated from a window of observations
     /// ([`Generator::situation`]).
     Situation(Situation),

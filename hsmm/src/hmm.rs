@@ -20,9 +20,13 @@ use crate::gaussian::{ln, log_densities, log_sum_exp, regularised_fit, Moments};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GaussianHmm {
+    /// Initial state probabilities (K).
     pub startprob: Vec<f64>,
+    /// Transition matrix, rows of K.
     pub transmat: Vec<Vec<f64>>,
+    /// Means (K×D).
     pub means: Vec<Vec<f64>>,
+    /// Full covariances (K×D×D).
     pub covars: Vec<Vec<Vec<f64>>>,
 }
 
@@ -85,6 +89,7 @@ impl GaussianHmm {
 /// What [`fit_hmm`] returns.
 #[derive(Debug, Clone, Serialize)]
 pub struct HmmResult {
+    /// The fitted model.
     pub model: GaussianHmm,
     /// `log p(data | θ)` before each M-step (hmmlearn's `monitor_.history`), then
     /// of the final model.

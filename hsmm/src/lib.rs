@@ -10,7 +10,7 @@
 //! - [`model`]: `θ*`, the learned model, and its validation ([`Model::validate`]).
 //! - [`bounds`]: work limits ([`Limits`], [`Model::validate_within`]): what a
 //!   model may cost its consumer.
-//! - [`file`]: the model's JSON format.
+//! - [`file`](mod@file): the model's JSON format.
 //! - [`learner`]: Algorithm 1, the online learner (DP-means + MAP updates,
 //!   transition, start and duration statistics).
 //! - [`rest`]: the rest-aware extension of the learner (start / motion / rest
@@ -28,7 +28,7 @@
 //!   data log-likelihood of a model; [`hmm`]: Baum–Welch for a Gaussian HMM (the
 //!   special case checked against hmmlearn); [`gaussian`]: the Gaussian pieces
 //!   both share (log-densities, regularised M-step, k-means++).
-//! - [`compare`]: two models of the same data side by side (Hungarian matching).
+//! - [`compare`](mod@compare): two models of the same data side by side (Hungarian matching).
 
 #![warn(missing_docs)]
 

@@ -24,10 +24,16 @@ pub enum DomainIdError {
     #[error(
         "ROS_DOMAIN_ID={value:?} is not a number: set it to an integer 0..=232 (or unset it for 0)"
     )]
-    NotANumber { value: String },
+    NotANumber {
+        /// The variable's value.
+        value: String,
+    },
     /// A number above [`MAX_DOMAIN_ID`].
     #[error("ROS_DOMAIN_ID={value} is out of range: DDS domain ids are 0..=232")]
-    OutOfRange { value: u64 },
+    OutOfRange {
+        /// The number given.
+        value: u64,
+    },
     /// Not valid Unicode.
     #[error("ROS_DOMAIN_ID is not valid Unicode: set it to an integer 0..=232")]
     NotUnicode,
@@ -104,11 +110,16 @@ pub const STATIC_PEERS_VAR: &str = "ROS_STATIC_PEERS";
 /// A `ROS_STATIC_PEERS` entry that names no host.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum StaticPeersError {
+    /// An entry is neither an IP address nor a host name that resolves.
     #[error(
         "ROS_STATIC_PEERS entry {entry:?} is neither an IP address nor a host name that \
          resolves: write addresses or names separated by ';' (e.g. \"10.0.0.2;robot.local\")"
     )]
-    Unresolved { entry: String },
+    Unresolved {
+        /// The entry, as written.
+        entry: String,
+    },
+    /// The variable is not valid Unicode.
     #[error("ROS_STATIC_PEERS is not valid Unicode")]
     NotUnicode,
 }
@@ -166,7 +177,9 @@ pub enum ContextError {
     /// The DDS participant could not be created.
     #[error("cannot create the DDS participant on domain {domain_id}: {source}")]
     Create {
+        /// The domain asked for.
         domain_id: u16,
+        /// The error of `ros2-client`.
         source: ros2_client::CreateError,
     },
 }

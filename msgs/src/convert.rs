@@ -33,19 +33,27 @@ pub enum ConvertError {
     /// allocating anything.
     #[error("{field} has {len} entries, more than the limit of {max}: the message cannot describe a model")]
     TooLarge {
+        /// The message field.
         field: &'static str,
+        /// Its number of entries.
         len: usize,
+        /// The largest number allowed.
         max: usize,
     },
     /// A packed array whose length does not follow from `K` and `D`.
     #[error("{field} has {found} entries, expected {expected} ({rule}) for K = {k} states of D = {d} dimensions")]
     Length {
+        /// The message field.
         field: &'static str,
+        /// The number of entries it should have.
         expected: usize,
+        /// The number it has.
         found: usize,
         /// How `expected` follows from `K` and `D`, e.g. `"K·D"`.
         rule: &'static str,
+        /// The number of states `K` of the message.
         k: usize,
+        /// The number of dimensions `D` of the message.
         d: usize,
     },
     /// A transition entry whose state index is not below `K`.
@@ -53,31 +61,47 @@ pub enum ConvertError {
     TransitionIndex {
         /// `transition_from` or `transition_to`.
         field: &'static str,
+        /// Position of the entry.
         index: usize,
+        /// The index it holds.
         value: u32,
+        /// The number of states `K` of the message.
         k: usize,
     },
     /// A transition entry whose pair `(i, j)` does not come after the previous
     /// entry's: the pairs must be strictly increasing (sorted, no pair twice).
     #[error("transition_from/transition_to[{index}] is ({from}, {to}), {} ({prev_from}, {prev_to}) at [{}]: list each a_ij once, sorted by (from, to)", if .from == .prev_from && .to == .prev_to { "the same pair as" } else { "not after" }, .index.saturating_sub(1))]
     TransitionOrder {
+        /// Position of the entry.
         index: usize,
+        /// Its `transition_from`.
         from: u32,
+        /// Its `transition_to`.
         to: u32,
+        /// The previous entry's `transition_from`.
         prev_from: u32,
+        /// The previous entry's `transition_to`.
         prev_to: u32,
     },
     /// A transition probability that is NaN, infinite, 0 or above 1 (an omitted
     /// entry is 0: send no zero entries).
     #[error("transition_probabilities[{index}] is {value}, not a probability in (0, 1] (omit the entries that are 0)")]
-    TransitionProbability { index: usize, value: f64 },
+    TransitionProbability {
+        /// Position of the entry.
+        index: usize,
+        /// The probability it holds.
+        value: f64,
+    },
     /// The entries of one state do not sum to 1.
     #[error("transition_probabilities[{first}..={last}], the transitions of state {state}, sum to {sum}, not 1: a state's entries must sum to 1 (a state with no entry is terminal)")]
     TransitionRowSum {
+        /// The state whose entries they are.
         state: usize,
         /// Its entries, `first..=last`.
         first: usize,
+        /// The last of its entries.
         last: usize,
+        /// What they sum to.
         sum: f64,
     },
     /// The arrays fit together, but they do not make a valid model (NaN, a

@@ -118,8 +118,11 @@ pub enum StampError {
     /// Further from the node's clock than the allowed skew.
     #[error("stamp {stamp_s:.3} s is {skew_ms} ms from the node's clock (allowed: {max_ms} ms; negative: behind)")]
     Skewed {
+        /// The stamp, in seconds.
         stamp_s: f64,
+        /// The stamp minus the node's clock, ms.
         skew_ms: i64,
+        /// The allowed skew, ms.
         max_ms: i64,
     },
 }

@@ -34,13 +34,28 @@ use crate::settings::Settings;
 pub enum LoadError {
     /// It exists but cannot be read.
     #[error("model file {}: cannot be read: {source}", path.display())]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The model file.
+        path: PathBuf,
+        /// The I/O error.
+        source: io::Error,
+    },
     /// It is not a valid model.
     #[error("model file {} is corrupt: {reason}", path.display())]
-    Corrupt { path: PathBuf, reason: String },
+    Corrupt {
+        /// The model file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A valid model, but not one this configuration can continue learning.
     #[error("model file {} does not fit the parameters: {reason}", path.display())]
-    Incompatible { path: PathBuf, reason: String },
+    Incompatible {
+        /// The model file.
+        path: PathBuf,
+        /// Which parameter it does not fit, and how.
+        reason: String,
+    },
 }
 
 impl LoadError {

@@ -62,6 +62,7 @@ impl fmt::Display for DropReason {
 /// A dropped message: the reason and, where there is one, the joint.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Dropped {
+    /// Why it was dropped.
     pub reason: DropReason,
     /// The joint concerned, or the array lengths, for the warning.
     pub detail: String,

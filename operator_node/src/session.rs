@@ -37,7 +37,10 @@ use crate::warn::RateLimit;
 #[derive(Debug, Clone)]
 pub enum Start {
     /// From scratch, under a new model id.
-    Fresh { model_id: String },
+    Fresh {
+        /// The new model's id.
+        model_id: String,
+    },
     /// From a saved model (checked compatible with the settings: see
     /// [`crate::persist::check_compatible`]).
     Resume(Box<Model>),
@@ -102,6 +105,7 @@ impl Source {
 /// A demonstration that was learned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Demonstration {
+    /// How it was delimited (gate, motion or trajectory).
     pub source: Source,
     /// Grid samples learned.
     pub samples: u64,
@@ -133,12 +137,16 @@ pub struct Stats {
     pub trajectory_repeats: u64,
     /// Trajectories rejected (malformed or busy).
     pub trajectories_rejected: u64,
+    /// Model publications handed out.
     pub publications: u64,
+    /// Saves asked for.
     pub saves: u64,
+    /// Heartbeats sent.
     pub heartbeats: u64,
     /// Heartbeats not sent because no joint state came within
     /// `heartbeat_input_timeout`.
     pub heartbeats_withheld: u64,
+    /// Teleop commands sent.
     pub teleop_commands: u64,
     /// The last demonstration learned.
     pub last_demonstration: Option<Demonstration>,
@@ -155,7 +163,10 @@ impl Stats {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TrajectoryOutcome {
     /// Learned as one demonstration of this many grid samples.
-    Learned { samples: u64 },
+    Learned {
+        /// Grid samples learned.
+        samples: u64,
+    },
     /// The same message as one taken moments ago: ignored.
     Repeat,
 }

@@ -61,20 +61,28 @@ pub struct Config {
     pub fresh: bool,
     /// Seed of the model-id generator; negative: from the operating system.
     pub seed: i64,
+    /// Topic name; default `/robot/joint_states`.
     #[serde(rename = "topics.joint_states")]
     pub joint_states_topic: String,
+    /// Topic name; default `/operator/recording`.
     #[serde(rename = "topics.recording")]
     pub recording_topic: String,
+    /// Topic name; default `/operator/demonstration`.
     #[serde(rename = "topics.demonstration")]
     pub demonstration_topic: String,
+    /// Topic name; default `/operator/goal`.
     #[serde(rename = "topics.goal")]
     pub goal_topic: String,
+    /// Topic name; default `/operator/goal_name`.
     #[serde(rename = "topics.goal_name")]
     pub goal_name_topic: String,
+    /// Topic name; default `/hsmm/model`.
     #[serde(rename = "topics.model")]
     pub model_topic: String,
+    /// Topic name; default `/teleop/heartbeat`.
     #[serde(rename = "topics.heartbeat")]
     pub heartbeat_topic: String,
+    /// Topic name; default `/teleop/command`.
     #[serde(rename = "topics.teleop_command")]
     pub teleop_topic: String,
     /// Heartbeats per second; 0: none.
@@ -96,7 +104,7 @@ pub struct Config {
     pub model_publish_rate: f64,
     /// Automatic segmentation by arm motion (until the recording gate is used in
     /// that run). Off unless chosen: a restarted operator must not take ordinary
-    /// teleoperation for demonstrations (issue 10, item 8).
+    /// teleoperation for demonstrations.
     #[serde(rename = "segmentation.enabled")]
     pub segmentation_enabled: bool,
     /// A demonstration starts when the joint speed (rad/s, Euclidean norm of the
@@ -106,8 +114,10 @@ pub struct Config {
     /// … and ends when it stays below this (< `start_speed`) for `stop_time`.
     #[serde(rename = "segmentation.stop_speed")]
     pub stop_speed: f64,
+    /// Seconds above `start_speed` that start a demonstration.
     #[serde(rename = "segmentation.start_time")]
     pub start_time: f64,
+    /// Seconds below `stop_speed` that end it.
     #[serde(rename = "segmentation.stop_time")]
     pub stop_time: f64,
     /// Shorter demonstrations (rest at the end included) are discarded, seconds.
@@ -188,13 +198,21 @@ fn bad(key: &'static str, reason: impl Into<String>) -> SettingsError {
 /// The topics, checked to be valid ROS 2 names.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Topics {
+    /// Topic of `sensor_msgs/JointState` in.
     pub joint_states: String,
+    /// Topic of the recording gate, `std_msgs/Bool` in.
     pub recording: String,
+    /// Topic of whole demonstrations, `trajectory_msgs/JointTrajectory` in.
     pub demonstration: String,
+    /// Topic of the declared goal, `std_msgs/Int32` in.
     pub goal: String,
+    /// Topic of the goal by name, `std_msgs/String` in.
     pub goal_name: String,
+    /// Topic of the model, `hsmm_msgs/HsmmModel` out (latched).
     pub model: String,
+    /// Topic of the heartbeat, `std_msgs/Header` out.
     pub heartbeat: String,
+    /// Topic of teleop commands, `sensor_msgs/JointState` out.
     pub teleop_command: String,
 }
 
@@ -218,28 +236,39 @@ pub struct Segmentation {
 /// Everything the node needs, checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
+    /// The operator joints, the model's dimensions in this order.
     pub joints: Vec<String>,
     /// `dt` in seconds, as the model carries it.
     pub dt: f64,
     /// `dt` in nanoseconds, the resampling grid's step.
     pub dt_ns: i64,
+    /// The learner's parameters (λ, γ, rest-aware rules, `max_states`).
     pub learner: LearnerParams,
     /// As configured (`~/` not yet expanded: see [`Settings::model_path`]).
     pub model_file: String,
+    /// Start from scratch, setting an existing model file aside.
     pub fresh: bool,
+    /// Seed of the model-id generator; `None`: from the operating system.
     pub seed: Option<u64>,
+    /// The topic names.
     pub topics: Topics,
+    /// Heartbeat period, ns; `None`: no heartbeat.
     pub heartbeat_period_ns: Option<u64>,
     /// `None`: the heartbeat does not depend on the input.
     pub heartbeat_input_timeout_ns: Option<u64>,
+    /// Joint states stamped further ahead of the node's clock are dropped, ns.
     pub max_stamp_skew_ns: u64,
+    /// Joint states stamped further behind it are dropped, ns.
     pub max_stamp_age_ns: u64,
+    /// Smallest interval between teleop commands, ns; `None`: none sent.
     pub teleop_period_ns: Option<u64>,
     /// `None`: publish only at the end of a demonstration.
     pub model_publish_interval_ns: Option<u64>,
     /// `None`: automatic segmentation off.
     pub segmentation: Option<Segmentation>,
+    /// A trajectory seen again within this window is a repeat, ns.
     pub repeat_window_ns: u64,
+    /// Least interval between two warnings of one kind, ns.
     pub warn_interval_ns: u64,
 }
 

@@ -42,25 +42,41 @@ pub enum TrajectoryError {
     /// An array of a point with the wrong length.
     #[error("point {point}: {field} has {found} values, expected {expected}")]
     PointLength {
+        /// The point, by index.
         point: usize,
+        /// The array (`positions`, `velocities`, …).
         field: &'static str,
+        /// Its number of values.
         found: usize,
+        /// The number of joints.
         expected: usize,
     },
     /// NaN or infinity in a point.
     #[error("point {point}: {field} of {joint} is {value}")]
     NotFinite {
+        /// The point, by index.
         point: usize,
+        /// The array (`positions`, `velocities`, …).
         field: &'static str,
+        /// The joint.
         joint: String,
+        /// The value.
         value: f64,
     },
     /// `time_from_start` not later than the previous point's.
     #[error("point {point}: time_from_start {ns} ns is not later than the previous point's")]
-    TimeNotIncreasing { point: usize, ns: i64 },
+    TimeNotIncreasing {
+        /// The point, by index.
+        point: usize,
+        /// Its `time_from_start`, ns.
+        ns: i64,
+    },
     /// Absurdly long.
     #[error("it lasts {steps} steps of dt, more than the limit of {MAX_STEPS}")]
-    TooLong { steps: i64 },
+    TooLong {
+        /// Its length in steps of `dt`.
+        steps: i64,
+    },
     /// A streaming demonstration is being recorded.
     #[error(
         "a demonstration is being recorded from the joint states; send it again after it ends"
@@ -225,6 +241,7 @@ pub struct RepeatFilter {
 const REMEMBERED: usize = 16;
 
 impl RepeatFilter {
+    /// A filter that takes a trajectory seen again within `window_ns` for a repeat.
     pub fn new(window_ns: u64) -> Self {
         Self {
             window_ns,

@@ -57,7 +57,10 @@ pub enum GoalSource {
     /// `/remote/goal` or the `goal` parameter.
     Request,
     /// The operator's intent, sent with its heartbeat for this model revision.
-    Intent { revision: u64 },
+    Intent {
+        /// The model revision the intent was sent for.
+        revision: u64,
+    },
     /// Inferred from the arm's own motion.
     Inferred,
 }
@@ -69,8 +72,11 @@ pub enum GoalRequest {
     Explicit(usize),
     /// The operator's intent: an end state and the probability it came with.
     Intent {
+        /// The end state.
         state: usize,
+        /// Its probability, as the operator sent it.
         probability: f64,
+        /// The model revision it was sent for.
         revision: u64,
     },
     /// Nothing known: infer it, commit only above `goal_confidence`.
@@ -125,7 +131,12 @@ pub enum PlanError {
     Generate(#[from] GenerateError),
     /// The explicit goal is not an end state of the model.
     #[error("goal {goal} is not an end state of the model (end states: {end_states:?})")]
-    GoalNotEndState { goal: usize, end_states: Vec<usize> },
+    GoalNotEndState {
+        /// The goal asked for.
+        goal: usize,
+        /// The model's end states.
+        end_states: Vec<usize>,
+    },
 }
 
 /// The most probable end state given a window of the arm's samples (oldest

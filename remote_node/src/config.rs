@@ -173,20 +173,28 @@ pub struct RemoteParams {
     pub settle_position: f64,
     /// ... or after this many seconds in its last state, whatever the arm does.
     pub settle_timeout: f64,
+    /// Topic name; default `/robot/joint_states`.
     #[serde(rename = "topics.joint_states")]
     pub joint_states_topic: String,
+    /// Topic name; default `/robot/limb/right/joint_command`.
     #[serde(rename = "topics.joint_command")]
     pub joint_command_topic: String,
+    /// Topic name; default `/hsmm/model`.
     #[serde(rename = "topics.model")]
     pub model_topic: String,
+    /// Topic name; default `/teleop/heartbeat`.
     #[serde(rename = "topics.heartbeat")]
     pub heartbeat_topic: String,
+    /// Topic name; default `/teleop/command`.
     #[serde(rename = "topics.teleop_command")]
     pub teleop_command_topic: String,
+    /// Topic name; default `/remote/goal`.
     #[serde(rename = "topics.goal")]
     pub goal_topic: String,
+    /// Topic name; default `/remote/goal_name`.
     #[serde(rename = "topics.goal_name")]
     pub goal_name_topic: String,
+    /// Topic name; default `/remote/status`.
     #[serde(rename = "topics.status")]
     pub status_topic: String,
 }
@@ -312,19 +320,27 @@ pub struct Settings {
     pub period: Nanos,
     /// `T`, seconds.
     pub period_secs: f64,
+    /// Position or velocity commands.
     pub command_mode: CommandMode,
+    /// Heartbeat silence after which the remote goes autonomous, ns.
     pub heartbeat_timeout: Nanos,
+    /// What a returning heartbeat does to an autonomous motion.
     pub resume_policy: ResumePolicy,
+    /// Steady heartbeat needed before teleop again, ns.
     pub resume_delay: Nanos,
     /// Stale-command age, ns.
     pub command_timeout: Nanos,
+    /// Joint states older than this are no feedback, ns.
     pub feedback_max_age: Nanos,
+    /// Beyond this distance (rad, any joint) from the arm the reference restarts from it.
     pub max_tracking_error: f64,
     /// Status period, ns.
     pub status_period: Nanos,
     /// The explicit goal from the parameter, if any.
     pub goal: Option<usize>,
+    /// Stochastic or deterministic reference generation.
     pub generation: Generation,
+    /// Seed of stochastic generation.
     pub seed: u64,
     /// Seconds.
     pub horizon: f64,
@@ -338,19 +354,25 @@ pub struct Settings {
     pub goal_confidence: f64,
     /// Metres.
     pub goal_same_place: f64,
+    /// LQR weights (`lqr_r`, `lqr_qv`).
     pub lqr: LqrSettings,
+    /// Variance of the Gaussian the teleop target is tracked with, rad².
     pub teleop_variance: f64,
     /// `min_variance` of the duration model; `max_duration` is set per model
     /// from [`Settings::max_stay`].
     pub min_duration_variance: f64,
+    /// Floor of a duration's standard deviation, as a fraction of its mean.
     pub min_duration_spread: f64,
     /// Seconds.
     pub max_stay: f64,
+    /// Largest number of states a model may have.
     pub max_states: usize,
     /// What a model may cost (`min_dt`, `max_stay`, `max_states`,
     /// `max_duration_cells`), checked before it is prepared.
     pub model_limits: hsmm::Limits,
+    /// Plans are cut to this many steps.
     pub max_plan_steps: usize,
+    /// Forward-variable cell updates one computation on the control loop may do.
     pub max_loop_work: usize,
     /// ns.
     pub max_prepare_time: Nanos,
@@ -362,9 +384,14 @@ pub struct Settings {
     pub max_stamp_skew: Nanos,
     /// ns.
     pub max_stamp_age: Nanos,
+    /// Position, velocity and acceleration limits of the remote arm.
     pub limits: Limits,
+    /// An autonomous motion is finished when, in its last state, the reference is
+    /// slower than this, rad/s …
     pub settle_velocity: f64,
+    /// … and this close to the state's mean and to the arm, rad …
     pub settle_position: f64,
+    /// … or after this long in its last state, ns.
     pub settle_timeout: Nanos,
 }
 

@@ -52,25 +52,55 @@ pub const MAX_CATCH_UP: u64 = 10;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     /// The mode changed at a tick.
-    ModeChanged { at: Nanos, from: Mode, to: Mode },
+    ModeChanged {
+        /// When, on the node's clock.
+        at: Nanos,
+        /// The mode before.
+        from: Mode,
+        /// The mode after.
+        to: Mode,
+    },
     /// An autonomous motion was planned.
     Planned {
+        /// When, on the node's clock.
         at: Nanos,
+        /// The goal it heads for, with its source and probability; `None`: none (waiting at a branch point).
         goal: Option<GoalBelief>,
+        /// The state it starts in.
         first_state: usize,
+        /// Its length, control steps.
         steps: usize,
     },
     /// No autonomous motion could be planned: the arm holds.
-    PlanFailed { at: Nanos, error: PlanError },
+    PlanFailed {
+        /// When, on the node's clock.
+        at: Nanos,
+        /// Why.
+        error: PlanError,
+    },
     /// The operator's intent was not used (foreign, stale, malformed).
-    IntentIgnored { at: Nanos, reason: String },
+    IntentIgnored {
+        /// When, on the node's clock.
+        at: Nanos,
+        /// Why it was not used.
+        reason: String,
+    },
     /// The arm was too far from the reference; the reference restarted from it.
-    Resynced { at: Nanos, error: f64 },
+    Resynced {
+        /// When, on the node's clock.
+        at: Nanos,
+        /// The distance that triggered it, rad.
+        error: f64,
+    },
     /// The remote paired with an operator session ([`crate::pairing`]).
     Paired {
+        /// When, on the node's clock.
         at: Nanos,
+        /// The session paired with.
         session: String,
+        /// Its model id, if it sent one.
         model_id: Option<String>,
+        /// The session paired before, if any.
         previous: Option<String>,
         /// The model in use was not the new session's and was dropped.
         dropped_model: bool,
@@ -85,10 +115,20 @@ pub enum GoalError {
     Negative(i32),
     /// No end state of the model in use has this name.
     #[error("no end state of the model in use is named {name:?} (names: {known:?})")]
-    UnknownName { name: String, known: Vec<String> },
+    UnknownName {
+        /// The name asked for.
+        name: String,
+        /// The end states' names.
+        known: Vec<String>,
+    },
     /// Not an end state of the model in use.
     #[error("goal {goal} is not an end state of the model in use (end states: {end_states:?})")]
-    NotEndState { goal: usize, end_states: Vec<usize> },
+    NotEndState {
+        /// The goal asked for.
+        goal: usize,
+        /// The end states of the model in use.
+        end_states: Vec<usize>,
+    },
 }
 
 /// The operator's intent as the last heartbeat of the paired session carried it.

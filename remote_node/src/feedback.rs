@@ -21,8 +21,11 @@ pub enum InputError {
     /// `name` and the values differ in length.
     #[error("{names} joint names but {values} {what}")]
     LengthMismatch {
+        /// Which array (`position`, `velocity`).
         what: &'static str,
+        /// Number of joint names.
         names: usize,
+        /// Number of values.
         values: usize,
     },
     /// A wanted joint is not in the message.
@@ -31,8 +34,11 @@ pub enum InputError {
     /// NaN or infinity.
     #[error("{what} of joint {name} is {value}, not a finite number")]
     NotFinite {
+        /// Which array (`position`, `velocity`).
         what: &'static str,
+        /// The joint.
         name: String,
+        /// The value.
         value: f64,
     },
 }

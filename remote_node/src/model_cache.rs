@@ -97,14 +97,19 @@ pub enum ModelRejected {
     /// An older revision of the model in use.
     #[error("model {model_id:?} revision {revision} is older than revision {current} in use")]
     Stale {
+        /// The model id.
         model_id: String,
+        /// The revision received.
         revision: u64,
+        /// The revision in use.
         current: u64,
     },
     /// The model is not over the operator arm's joints.
     #[error("model dimensions {found:?} are not the operator arm's joints {expected:?}")]
     WrongJoints {
+        /// The operator arm's joints.
         expected: Vec<String>,
+        /// The model's dimension names.
         found: Vec<String>,
     },
     /// Beyond the work limits (`min_dt`, `max_stay`, `max_states`,
@@ -113,7 +118,12 @@ pub enum ModelRejected {
     OutsideLimits(hsmm::ModelError),
     /// Not the model id of the operator session the remote is paired with.
     #[error("model id {model_id:?} is not the paired operator's ({paired:?})")]
-    NotPaired { model_id: String, paired: String },
+    NotPaired {
+        /// The model id received.
+        model_id: String,
+        /// The paired operator's model id.
+        paired: String,
+    },
     /// The preparation was cancelled (superseded, too slow, shutting down).
     #[error("preparation cancelled: {0}")]
     Cancelled(&'static str),
@@ -133,8 +143,11 @@ pub enum ModelRejected {
 pub enum ModelUpdate {
     /// A new model (or revision) is in use.
     Accepted {
+        /// The model id.
         model_id: String,
+        /// Its revision.
         revision: u64,
+        /// Its number of states.
         states: usize,
     },
     /// The revision in use, again: nothing changed.

@@ -70,6 +70,7 @@ impl Command {
 pub struct Status {
     /// When it was taken, node's monotonic clock.
     pub at: crate::Nanos,
+    /// The mode.
     pub mode: Mode,
     /// The model in use; empty when none.
     pub model_id: String,

@@ -46,7 +46,9 @@ pub enum Heard {
     Paired,
     /// A new pairing (the first, or after the paired session's silence).
     NewPairing {
+        /// The session now paired.
         session: String,
+        /// Its model id, if it sent one.
         model_id: Option<String>,
         /// The session paired before, if any.
         previous: Option<String>,

@@ -39,7 +39,12 @@ pub enum ArgsError {
     MissingValue(String),
     /// A `name:=value` that has no `:=`.
     #[error("--ros-args: {option} {value:?} is not of the form name:=value")]
-    NotAssignment { option: String, value: String },
+    NotAssignment {
+        /// The option (`-p`, `-r`).
+        option: String,
+        /// Its value, as given.
+        value: String,
+    },
     /// An option `rcl` does not know either.
     #[error("--ros-args: unknown argument {0:?}")]
     Unknown(String),

@@ -32,14 +32,19 @@ use crate::topics::{publisher, TopicError};
 /// `rcl_interfaces/msg/Log`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Log {
+    /// When, on the system clock.
     pub stamp: Time,
     /// 10 debug, 20 info, 30 warn, 40 error, 50 fatal.
     pub level: u8,
     /// The logger: the node's name.
     pub name: String,
+    /// The message, with its fields.
     pub msg: String,
+    /// The source file.
     pub file: String,
+    /// The module (`rcl`: the function).
     pub function: String,
+    /// The source line.
     pub line: u32,
 }
 impl ros2_client::Message for Log {}

@@ -25,10 +25,20 @@ use thiserror::Error;
 pub enum ParamError {
     /// A parameter file that cannot be read or is not a ROS 2 parameter file.
     #[error("parameter file {}: {reason}", path.display())]
-    File { path: PathBuf, reason: String },
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A parameter with a value the node cannot use.
     #[error("parameter {name}: {reason}")]
-    Invalid { name: String, reason: String },
+    Invalid {
+        /// The parameter.
+        name: String,
+        /// Why its value cannot be used.
+        reason: String,
+    },
 }
 
 impl ParamError {

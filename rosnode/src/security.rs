@@ -20,10 +20,13 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-/// The environment variables read here.
+/// The environment variable that turns security on (exactly `true`).
 pub const ENABLE_VAR: &str = "ROS_SECURITY_ENABLE";
+/// The strategy: `Enforce`, or anything else for permissive.
 pub const STRATEGY_VAR: &str = "ROS_SECURITY_STRATEGY";
+/// The keystore directory.
 pub const KEYSTORE_VAR: &str = "ROS_SECURITY_KEYSTORE";
+/// The enclave, overriding `--enclave`.
 pub const ENCLAVE_OVERRIDE_VAR: &str = "ROS_SECURITY_ENCLAVE_OVERRIDE";
 
 /// The files of an enclave directory, in the order they are checked.
@@ -59,9 +62,13 @@ impl Strategy {
 /// The `ROS_SECURITY_*` variables (and `--enclave`), as read.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct SecurityEnv {
+    /// `ROS_SECURITY_ENABLE`.
     pub enable: Option<String>,
+    /// `ROS_SECURITY_STRATEGY`.
     pub strategy: Option<String>,
+    /// `ROS_SECURITY_KEYSTORE`.
     pub keystore: Option<String>,
+    /// `ROS_SECURITY_ENCLAVE_OVERRIDE`.
     pub enclave_override: Option<String>,
 }
 
@@ -86,6 +93,7 @@ impl SecurityEnv {
         self.enable.as_deref() == Some("true")
     }
 
+    /// The strategy ([`Strategy::parse`]).
     pub fn strategy(&self) -> Strategy {
         Strategy::parse(self.strategy.as_deref())
     }
@@ -103,14 +111,29 @@ impl SecurityEnv {
 /// Why the node cannot run secured.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum SecurityError {
+    /// Security is on but no keystore is given.
     #[error("{ENABLE_VAR}=true but {KEYSTORE_VAR} is not set")]
     NoKeystore,
+    /// The enclave name is not absolute or contains `..`.
     #[error("enclave {0:?} is not an absolute name (/name/...) without '..'")]
     BadEnclave(String),
+    /// The enclave has no directory in the keystore.
     #[error("enclave {enclave}: directory {} does not exist", dir.display())]
-    NoEnclaveDir { enclave: String, dir: PathBuf },
+    NoEnclaveDir {
+        /// The enclave.
+        enclave: String,
+        /// Where its directory should be.
+        dir: PathBuf,
+    },
+    /// A file of the enclave is missing.
     #[error("enclave {enclave}: {} is missing", file.display())]
-    MissingFile { enclave: String, file: PathBuf },
+    MissingFile {
+        /// The enclave.
+        enclave: String,
+        /// The missing file.
+        file: PathBuf,
+    },
+    /// Security is on but this build has no DDS Security.
     #[error("{ENABLE_VAR}=true but this build has no DDS Security (the `security` feature)")]
     NotBuilt,
 }
@@ -123,7 +146,12 @@ pub enum Security {
     /// Unsecured although asked for, under the permissive strategy; why.
     Unsecured(SecurityError),
     /// Secured with the files of `dir`.
-    Enclave { enclave: String, dir: PathBuf },
+    Enclave {
+        /// The enclave.
+        enclave: String,
+        /// Its directory.
+        dir: PathBuf,
+    },
 }
 
 /// `<keystore>/enclaves/<enclave>` for an absolute enclave name.

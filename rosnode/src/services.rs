@@ -156,7 +156,9 @@ where
 /// re-reads its settings from).
 #[derive(Debug, Clone)]
 pub struct Applied {
+    /// The parameters changed, in order.
     pub changes: Vec<Change>,
+    /// All parameters after the changes.
     pub parameters: Parameters,
 }
 
@@ -346,7 +348,9 @@ impl Message for TriggerRequest {}
 /// `std_srvs/srv/Trigger` response.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TriggerResponse {
+    /// Whether the call did what it was asked.
     pub success: bool,
+    /// One line saying what was done, or why not.
     pub message: String,
 }
 impl Message for TriggerResponse {}
@@ -355,6 +359,7 @@ impl Message for TriggerResponse {}
 /// answer with.
 #[derive(Debug)]
 pub struct TriggerCall {
+    /// Index of the service in the names given to [`Triggers`].
     pub index: usize,
     id: RmwRequestId,
 }

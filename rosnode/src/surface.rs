@@ -25,16 +25,23 @@ use crate::topics::TopicError;
 /// Opening the surface failed; the message names the part.
 #[derive(Debug, Error)]
 pub enum SurfaceError {
+    /// The node name or namespace is not a valid ROS 2 name.
     #[error("node name {namespace}/{name}: {reason}")]
     Name {
+        /// The namespace.
         namespace: String,
+        /// The node name.
         name: String,
+        /// What is wrong.
         reason: String,
     },
+    /// The node could not be created.
     #[error("cannot create the node: {0}")]
     Node(String),
+    /// The `/rosout` writer could not be created.
     #[error("/rosout: {0}")]
     Rosout(#[from] TopicError),
+    /// A service could not be created.
     #[error(transparent)]
     Service(#[from] ServiceError),
 }
