@@ -99,14 +99,19 @@ pub enum ModelRejected {
     /// An older revision of the model in use.
     #[error("model {model_id:?} revision {revision} is older than revision {current} in use")]
     Stale {
+        /// The model id.
         model_id: String,
+        /// The revision received.
         revision: u64,
+        /// The revision in use.
         current: u64,
     },
     /// The model is not over the operator arm's joints.
     #[error("model dimensions {found:?} are not the operator arm's joints {expected:?}")]
     WrongJoints {
+        /// The operator arm's joints.
         expected: Vec<String>,
+        /// The model's dimension names.
         found: Vec<String>,
     },
     /// Beyond the work limits (`min_dt`, `max_stay`, `max_states`,
@@ -132,8 +137,11 @@ pub enum ModelRejected {
 pub enum ModelUpdate {
     /// A new model (or revision) is in use.
     Accepted {
+        /// The model id.
         model_id: String,
+        /// Its revision.
         revision: u64,
+        /// Its number of states.
         states: usize,
     },
     /// The revision in use, again: nothing changed.
@@ -141,8 +149,11 @@ pub enum ModelUpdate {
     /// Not (yet) the paired operator's: kept pending, used once a heartbeat
     /// says it is ([`crate::session`]).
     Pending {
+        /// The model's id.
         model_id: String,
+        /// Its revision.
         revision: u64,
+        /// Why it is not the paired operator's yet.
         why: crate::pairing::NotYet,
     },
 }

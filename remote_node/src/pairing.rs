@@ -57,7 +57,9 @@ pub enum Heard {
     Paired,
     /// A new pairing (the first, or after the paired session's silence).
     NewPairing {
+        /// The session now paired.
         session: String,
+        /// Its model id, if it sent one.
         model_id: Option<String>,
         /// The session paired before, if any.
         previous: Option<String>,
@@ -65,6 +67,7 @@ pub enum Heard {
     /// The paired session named another model id: the operator was reset
     /// (`~/reset`), its models are those of the new id from now on.
     Reset {
+        /// The paired session.
         session: String,
         /// The model id it named before.
         from: Option<String>,
@@ -81,12 +84,22 @@ pub enum NotYet {
     Unpaired,
     /// Another model id than the paired session's.
     #[error("model id {model_id:?} is not the paired operator's ({paired:?})")]
-    OtherModel { model_id: String, paired: String },
+    OtherModel {
+        /// The model's id.
+        model_id: String,
+        /// The model id the paired session names.
+        paired: String,
+    },
     /// A revision the paired session has not announced.
     #[error(
         "revision {revision} is ahead of revision {announced} that the paired operator announced"
     )]
-    Ahead { revision: u64, announced: u64 },
+    Ahead {
+        /// The model's revision.
+        revision: u64,
+        /// The highest revision the paired session announced.
+        announced: u64,
+    },
 }
 
 /// The pairing state (module docs).
