@@ -84,7 +84,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
     let cli = Cli::parse_from(own);
-    rosnode::init_tracing(ros.log_level.as_deref()).map_err(|e| anyhow!(e))?;
+    rosnode::init_tracing(&ros.log_levels(NODE_NAME)).map_err(|e| anyhow!(e))?;
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
     let (config, settings) = parameters(&cli, &ros, &node_name)?;
     if cli.print_parameters {
@@ -119,8 +119,9 @@ fn run() -> Result<()> {
         Box::new(|p: &Parameters| ros_services::validate(p).map(|_| ())),
         ros_services::TRIGGERS,
     )?;
+    // No ros2-client spinner: our parameter services need none, and its /clock
+    // reader would be listed under no node (`_NODE_NAME_UNKNOWN_`).
     let result = runtime.block_on(async {
-        let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
         let work = serve(
             &mut node,
             settings,

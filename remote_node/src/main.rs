@@ -20,7 +20,6 @@ use std::path::PathBuf;
 use anyhow::{anyhow, Result};
 use clap::Parser;
 use remote_node::{CommandMode, Generation, RemoteParams, ResumePolicy, Settings};
-use ros2_client::{NodeName, NodeOptions};
 use rosnode::{ParamSource, Parameters, RosArgs};
 use serde_yaml_ng::Value;
 
@@ -74,7 +73,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
     let cli = Cli::parse_from(own);
-    rosnode::init_tracing(ros.log_level.as_deref()).map_err(|e| anyhow!(e))?;
+    rosnode::init_tracing(&ros.log_levels(NODE_NAME)).map_err(|e| anyhow!(e))?;
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
     let (params, settings) = parameters(&cli, &ros, &node_name)?;
     if cli.print_parameters {
@@ -102,12 +101,20 @@ fn run() -> Result<()> {
     // there must not hold up the heartbeat.
     let model_context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
-    let mut model_node = model_context.new_node(
-        NodeName::new(&namespace, &format!("{node_name}_models"))?,
-        NodeOptions::new().enable_rosout(false),
+    // It is a node of the ROS graph (`ros2 node list` shows it), so it answers
+    // the parameter services like every node (`ros2 param list` asks each node
+    // and waited for this one until its timeout): only `use_sim_time`.
+    let (mut model_node, model_surface, _no_changes, model_triggers) = rosnode::surface::open(
+        &model_context,
+        &namespace,
+        &format!("{node_name}_models"),
+        rosnode::param_table::ParamTable::declare(&Default::default(), &[], |_| String::new()),
+        Box::new(|_: &Parameters| Ok(())),
+        &[],
     )?;
+    // No ros2-client spinner: our services need none, and its /clock reader
+    // would be listed under no node (`_NODE_NAME_UNKNOWN_`).
     let result = runtime.block_on(async {
-        let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
         let work = link::serve(
             &mut node,
             &mut model_node,
@@ -117,13 +124,16 @@ fn run() -> Result<()> {
             param_changes,
             &triggers,
         );
-        surface.serve(&triggers, work).await
+        surface
+            .serve(&triggers, model_surface.serve(&model_triggers, work))
+            .await
     });
     // Servers before the node and the participant (else RustDDS logs "Cannot
     // remove Reader GUID" for each of their endpoints); the runtime goes with a
     // bounded wait, so a model preparation still running on a blocking thread
     // (cancelled, it stops at its next stage) never holds up SIGTERM.
     drop(triggers);
+    drop(model_triggers);
     drop(model_node);
     rosnode::shut_down(node, runtime, context);
     drop(model_context);

@@ -25,8 +25,11 @@ pub struct RosArgs {
     pub node_name: Option<String>,
     /// `-r __ns:=/namespace`.
     pub namespace: Option<String>,
-    /// `--log-level LEVEL`.
+    /// `--log-level LEVEL`: the default level (the last one given).
     pub log_level: Option<String>,
+    /// `--log-level logger:=LEVEL`, one per logger name (a later one for the
+    /// same name replaces the earlier, as in `rcl`), in order.
+    pub logger_levels: Vec<(String, String)>,
     /// `-e`/`--enclave /path`: the DDS Security enclave (the last one given).
     pub enclave: Option<String>,
 }
@@ -40,6 +43,13 @@ pub enum ArgsError {
     /// A `name:=value` that has no `:=`.
     #[error("--ros-args: {option} {value:?} is not of the form name:=value")]
     NotAssignment { option: String, value: String },
+    /// A `--log-level` that is not `LEVEL` or `logger:=LEVEL` with a ROS
+    /// severity.
+    #[error(
+        "--ros-args: --log-level {0:?}: not LEVEL or logger:=LEVEL with LEVEL one of debug, info, \
+         warn, error, fatal, unset"
+    )]
+    BadLogLevel(String),
     /// An option `rcl` does not know either.
     #[error("--ros-args: unknown argument {0:?}")]
     Unknown(String),
@@ -96,9 +106,7 @@ pub fn split_args(
                     .push(ParamSource::File(PathBuf::from(value(&arg)?))),
                 "--log-level" => {
                     let v = value(&arg)?;
-                    // `--log-level LEVEL` or `--log-level logger:=LEVEL`; keep the level.
-                    let level = v.rsplit(":=").next().unwrap_or(&v).to_string();
-                    ros.log_level = Some(level);
+                    parse_log_level(&v, &mut ros)?;
                 }
                 "-e" | "--enclave" => ros.enclave = Some(value(&arg)?),
                 a if IGNORED_FLAGS.contains(&a) => {}
@@ -112,6 +120,38 @@ pub fn split_args(
     Ok((own, ros))
 }
 
+/// The severities `rcutils` reads (any case; `warning` too).
+pub fn is_severity(text: &str) -> bool {
+    matches!(
+        text.to_ascii_lowercase().as_str(),
+        "unset" | "debug" | "info" | "warn" | "warning" | "error" | "fatal"
+    )
+}
+
+/// One `--log-level` value as `rcl` parses it (`_rcl_parse_log_level`):
+/// `LEVEL` sets the default, `name:=LEVEL` the logger `name` (dot-separated
+/// tokens, not empty); a severity `rcutils` does not know is an error.
+fn parse_log_level(text: &str, ros: &mut RosArgs) -> Result<(), ArgsError> {
+    let bad = || ArgsError::BadLogLevel(text.to_string());
+    match text.split_once(":=") {
+        None if is_severity(text) => ros.log_level = Some(text.to_string()),
+        None => return Err(bad()),
+        Some((name, level)) => {
+            let name_ok = !name.is_empty()
+                && name.split('.').all(|t| {
+                    !t.is_empty() && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                });
+            if !name_ok || !is_severity(level) {
+                return Err(bad());
+            }
+            ros.logger_levels.retain(|(n, _)| n != name);
+            ros.logger_levels
+                .push((name.to_string(), level.to_string()));
+        }
+    }
+    Ok(())
+}
+
 fn assignment(option: &str, text: &str) -> Result<(String, String), ArgsError> {
     match text.split_once(":=") {
         Some((name, value)) if !name.is_empty() => Ok((name.to_string(), value.to_string())),
@@ -123,6 +163,50 @@ fn assignment(option: &str, text: &str) -> Result<(String, String), ArgsError> {
 }
 
 impl RosArgs {
+    /// The levels to log at, for a node called `default_node` unless
+    /// `-r __node:=` renames it: its logger (rcl's name, the namespace as dots,
+    /// [`crate::logging::logger_name`]) takes the level set for it or for its
+    /// nearest ancestor (`lab` for `lab.op`), else the default level, as rcutils
+    /// resolves a logger's level. `rustdds` and `ros2_client` name the DDS
+    /// stack's loggers; other names are other programs' loggers and change
+    /// nothing here.
+    pub fn log_levels(&self, default_node: &str) -> crate::logging::LogLevels {
+        let node = self.node_name.as_deref().unwrap_or(default_node);
+        let logger = crate::logging::logger_name(self.namespace.as_deref().unwrap_or("/"), node);
+        let named = |name: &str| {
+            self.logger_levels
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, l)| l.clone())
+                .filter(|l| !l.eq_ignore_ascii_case("unset"))
+        };
+        // The logger, then its ancestors (`a.b.c`, `a.b`, `a`).
+        let mut node_level = None;
+        let mut prefix = logger.as_str();
+        loop {
+            if let Some(l) = named(prefix) {
+                node_level = Some(l);
+                break;
+            }
+            match prefix.rsplit_once('.') {
+                Some((parent, _)) => prefix = parent,
+                None => break,
+            }
+        }
+        let default = self
+            .log_level
+            .clone()
+            .filter(|l| !l.eq_ignore_ascii_case("unset"));
+        crate::logging::LogLevels {
+            logger,
+            node: node_level.or(default),
+            stack: ["rustdds", "ros2_client"]
+                .into_iter()
+                .filter_map(|t| named(t).map(|l| (t.to_string(), l)))
+                .collect(),
+        }
+    }
+
     /// The topic or service name after `-r from:=to` remapping (the last matching
     /// rule wins; `/name` and `name` match each other).
     pub fn remap(&self, name: &str) -> String {
@@ -167,6 +251,52 @@ mod tests {
         assert_eq!(ros.node_name.as_deref(), Some("op"));
         assert_eq!(ros.log_level.as_deref(), Some("debug"));
         assert_eq!(ros.enclave.as_deref(), Some("/lab/op"));
+    }
+
+    #[test]
+    fn log_levels_as_rcl_parses_them() {
+        // The default, then named loggers; the same name again replaces.
+        let (_, ros) = split(
+            "n --ros-args --log-level warn --log-level other:=debug --log-level lab.op:=error \
+             --log-level other:=info --log-level rustdds:=WARN",
+        )
+        .unwrap();
+        assert_eq!(ros.log_level.as_deref(), Some("warn"));
+        assert_eq!(
+            ros.logger_levels,
+            [
+                ("lab.op".to_string(), "error".to_string()),
+                ("other".to_string(), "info".to_string()),
+                ("rustdds".to_string(), "WARN".to_string()),
+            ]
+        );
+        // Another logger's level leaves the node at the default.
+        let l = ros.log_levels("operator_node");
+        assert_eq!(l.logger, "operator_node");
+        assert_eq!(l.node.as_deref(), Some("warn"));
+        assert_eq!(l.stack, [("rustdds".to_string(), "WARN".to_string())]);
+        // The node's own logger (with its namespace), or an ancestor of it.
+        let (_, ros) = split("n --ros-args -r __ns:=/lab -r __node:=op --log-level lab.op:=debug")
+            .unwrap();
+        assert_eq!(ros.log_levels("operator_node").node.as_deref(), Some("debug"));
+        let (_, ros) = split("n --ros-args -r __ns:=/lab/a --log-level lab:=error").unwrap();
+        let l = ros.log_levels("remote_node");
+        assert_eq!((l.logger.as_str(), l.node.as_deref()), ("lab.a.remote_node", Some("error")));
+        // unset: as if not given.
+        let (_, ros) =
+            split("n --ros-args --log-level debug --log-level remote_node:=unset").unwrap();
+        assert_eq!(ros.log_levels("remote_node").node.as_deref(), Some("debug"));
+        let (_, ros) = split("n --ros-args").unwrap();
+        assert_eq!(ros.log_levels("remote_node").node, None);
+        // Malformed: an unknown severity, an empty or bad name.
+        for bad in ["loud", "op:=loud", ":=debug", "a..b:=debug", "a b:=info"] {
+            let args = ["n", "--ros-args", "--log-level", bad].map(String::from);
+            assert_eq!(
+                split_args(args).unwrap_err(),
+                ArgsError::BadLogLevel(bad.into()),
+                "{bad}"
+            );
+        }
     }
 
     #[test]

@@ -19,6 +19,9 @@
 //!   topic, non-blocking reliable writers.
 //! - [`logging`]: `tracing` to standard error and to `/rosout`, `--log-level`,
 //!   the DDS stack kept quiet.
+//! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_LOCALHOST_ONLY` and
+//!   `ROS_STATIC_PEERS` combined as `rcl` and `rmw_cyclonedds_cpp` do, applied to
+//!   the DDS participant.
 //! - [`security`]: DDS Security as `rcl` switches it on (`ROS_SECURITY_ENABLE`,
 //!   `_STRATEGY`, `_KEYSTORE`, `_ENCLAVE_OVERRIDE`, `--enclave`), and the DDS
 //!   participant for it.
@@ -27,6 +30,7 @@
 //!   in one place.
 
 pub mod args;
+pub mod discovery;
 pub mod logging;
 pub mod param_table;
 pub mod params;

@@ -90,24 +90,58 @@ pub fn level_directive(level: &str) -> Option<&'static str> {
     }
 }
 
-/// The filter: `RUST_LOG` if set, otherwise `level` for the node and errors only
-/// for the DDS stack.
-pub fn filter_directives(level: &str) -> String {
-    format!("{level},rustdds=error,ros2_client=error")
+/// The levels a node logs at (`RosArgs::log_levels`: `--log-level` as `rcl`
+/// reads it).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LogLevels {
+    /// The node's logger name (rcl's: namespace as dots, then the node).
+    pub logger: String,
+    /// The node's level (ROS severity name); `None`: info.
+    pub node: Option<String>,
+    /// Levels of the DDS stack's loggers by `tracing` target (`rustdds`,
+    /// `ros2_client`); those not named log errors only.
+    pub stack: Vec<(String, String)>,
+}
+
+impl LogLevels {
+    /// Only the node's level (`--log-level LEVEL`).
+    pub fn node(level: Option<&str>) -> Self {
+        Self {
+            node: level.map(str::to_string),
+            ..Self::default()
+        }
+    }
+}
+
+/// The filter: `RUST_LOG` if set, otherwise the node's level for everything, the
+/// DDS stack at errors unless named. An unknown level is an error naming it.
+pub fn filter_directives(levels: &LogLevels) -> Result<String, String> {
+    let directive = |l: &str| {
+        level_directive(l)
+            .ok_or_else(|| format!("--log-level {l:?}: not one of debug, info, warn, error, fatal"))
+    };
+    let node = match &levels.node {
+        None => "info",
+        Some(l) => directive(l)?,
+    };
+    let mut out = node.to_string();
+    for target in ["rustdds", "ros2_client"] {
+        let level = match levels.stack.iter().find(|(t, _)| t == target) {
+            Some((_, l)) => directive(l)?,
+            None => "error",
+        };
+        out.push_str(&format!(",{target}={level}"));
+    }
+    Ok(out)
 }
 
 /// Logs to standard error (colours only on a terminal) and queues every event for
-/// `/rosout`. `level` is a ROS level name (`--log-level`); an unknown one is an
-/// error naming it.
-pub fn init_tracing(level: Option<&str>) -> Result<(), String> {
-    let level = match level {
-        None => "info",
-        Some(l) => level_directive(l).ok_or_else(|| {
-            format!("--log-level {l:?}: not one of debug, info, warn, error, fatal")
-        })?,
-    };
-    let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new(filter_directives(level)));
+/// `/rosout`, at `levels` ([`filter_directives`]; an unknown level is an error
+/// naming it).
+pub fn init_tracing(levels: &LogLevels) -> Result<(), String> {
+    let directives = filter_directives(levels)?;
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(directives));
     let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
@@ -191,6 +225,40 @@ impl Visit for Text {
     }
 }
 
+/// The DDS topic of `/parameter_events`.
+pub const PARAMETER_EVENTS_TOPIC: &str = "rt/parameter_events";
+
+/// `rcl`'s `/parameter_events` QoS (`rmw_qos_profile_parameter_events`):
+/// reliable, volatile, keep-last 1000. ros2-client's writer (made with every
+/// node) is transient-local, depth 1: next to rclpy's volatile writers that
+/// made `ros2 topic echo /parameter_events` fall back to volatile with a
+/// warning. Given to the participant for that topic (`security::context`).
+pub fn parameter_events_qos() -> ros2_client::dds::rustdds::QosPolicies {
+    use ros2_client::dds::rustdds::{policy, Duration, QosPolicyBuilder};
+    QosPolicyBuilder::new()
+        .reliability(policy::Reliability::Reliable {
+            max_blocking_time: Duration::ZERO,
+        })
+        .durability(policy::Durability::Volatile)
+        .history(policy::History::KeepLast { depth: 1000 })
+        .build()
+}
+
+/// `rcl`'s `/rosout` QoS (`rcl_qos_profile_rosout_default`, rcl 9.2): reliable,
+/// transient-local, keep-last 1000, lifespan 10 s: a late reader gets the lines
+/// of the last 10 s, no older (the writer drops expired lines from its
+/// history: RustDDS patch 10).
+pub fn rosout_qos() -> ros2_client::qos::QosProfile {
+    msgs::qos::ros_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1000 })
+        .lifespan(Some(ROSOUT_LIFESPAN))
+}
+
+/// The lifespan of a `/rosout` line (`rcl`'s).
+pub const ROSOUT_LIFESPAN: std::time::Duration = std::time::Duration::from_secs(10);
+
 /// The `/rosout` publisher of one node.
 pub struct Rosout {
     name: String,
@@ -199,18 +267,14 @@ pub struct Rosout {
 }
 
 impl Rosout {
-    /// The publisher (reliable, transient-local, keep last 1000: `rcl`'s rosout
-    /// QoS), logging as `name` (rcl's logger name: the node's name, with its
-    /// namespace as dots). `None` when the queue was taken already.
+    /// The publisher ([`rosout_qos`]: `rcl`'s, lifespan 10 s), logging as
+    /// `name` (rcl's logger name: the node's name, with its namespace as dots).
+    /// `None` when the queue was taken already.
     pub fn new(node: &mut Node, name: &str) -> Result<Option<Self>, TopicError> {
         let Some(rx) = queue().rx.lock().ok().and_then(|mut r| r.take()) else {
             return Ok(None);
         };
-        let qos = msgs::qos::ros_default()
-            .reliability_reliable(WhenFull::Fail)
-            .durability(Durability::TransientLocal)
-            .history(History::KeepLast { depth: 1000 });
-        let publisher = publisher::<Log>(node, "/rosout", qos)?;
+        let publisher = publisher::<Log>(node, "/rosout", rosout_qos())?;
         Ok(Some(Self {
             name: name.to_string(),
             publisher,
@@ -255,18 +319,29 @@ mod tests {
         assert_eq!(level_directive("WARN"), Some("warn"));
         assert_eq!(level_directive("fatal"), Some("error"));
         assert_eq!(level_directive("loud"), None);
-        assert!(init_tracing(Some("loud")).unwrap_err().contains("loud"));
+        assert!(init_tracing(&LogLevels::node(Some("loud")))
+            .unwrap_err()
+            .contains("loud"));
         assert_eq!(logger_name("/", "operator_node"), "operator_node");
         assert_eq!(logger_name("/lab/a", "op"), "lab.a.op");
         assert_eq!(
-            filter_directives("debug"),
+            filter_directives(&LogLevels::node(Some("debug"))).unwrap(),
             "debug,rustdds=error,ros2_client=error"
+        );
+        let named = LogLevels {
+            logger: "op".into(),
+            node: None,
+            stack: vec![("rustdds".into(), "WARN".into())],
+        };
+        assert_eq!(
+            filter_directives(&named).unwrap(),
+            "info,rustdds=warn,ros2_client=error"
         );
     }
 
     #[test]
     fn events_are_queued_with_their_fields() {
-        init_tracing(Some("info")).unwrap();
+        init_tracing(&LogLevels::node(Some("info"))).unwrap();
         tracing::info!(revision = 3, "model published");
         tracing::debug!("not at info");
         let mut rx = queue().rx.lock().unwrap().take().unwrap();

@@ -213,15 +213,25 @@ pub fn from_env(enclave_argument: Option<&str>) -> Result<Security, SecurityErro
     Ok(security)
 }
 
-/// A ros2-client `Context` on `domain_id` (with the ROS 2 type hashes and
-/// `ROS_STATIC_PEERS`, see `msgs::context`), secured with the enclave's files when
-/// `security` says so.
+/// A ros2-client `Context` on `domain_id` (with the ROS 2 type hashes, see
+/// `msgs::context`), discovering as `ROS_AUTOMATIC_DISCOVERY_RANGE`,
+/// `ROS_LOCALHOST_ONLY` and `ROS_STATIC_PEERS` say ([`crate::discovery`]; a
+/// malformed value is an error naming the variable), its `/parameter_events`
+/// writer with `rcl`'s QoS ([`crate::logging::parameter_events_qos`]), secured
+/// with the enclave's files when `security` says so.
 pub fn context(
     domain_id: u16,
     security: &Security,
 ) -> ros2_client::CreateResult<ros2_client::Context> {
+    let discovery = crate::discovery::from_env_logged().map_err(|e| {
+        ros2_client::CreateError::BadParameter {
+            reason: e.to_string(),
+        }
+    })?;
     #[allow(unused_mut)]
-    let mut builder = msgs::context::participant_builder(domain_id)?;
+    let mut builder = discovery.apply(
+        ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id),
+    );
     #[cfg(feature = "security")]
     if let Security::Enclave { dir, .. } = security {
         use ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles as Files;
@@ -230,7 +240,12 @@ pub fn context(
     }
     #[cfg(not(feature = "security"))]
     let _ = security;
-    msgs::context::context_for_participant(builder.build()?)
+    let participant = builder.build()?;
+    participant.set_writer_qos_for_topic(
+        crate::logging::PARAMETER_EVENTS_TOPIC,
+        Some(crate::logging::parameter_events_qos()),
+    );
+    msgs::context::context_for_participant(participant)
 }
 
 #[cfg(test)]

@@ -266,14 +266,14 @@ impl<'v> ParamService<'v> {
                 Some(r) = set.next() => if let Some((id, req)) = ok(r) {
                     let mut applied = Vec::new();
                     let results = self.table.set_each(&req.parameter, &mut *self.validate, &mut applied);
-                    log_results(&req, results.iter());
+                    log_results(&req, &results);
                     notify(&self.changes, &self.table, applied);
                     set_r.reply(id, SetParametersResponse { results });
                 },
                 Some(r) = atomic.next() => if let Some((id, req)) = ok(r) {
                     let mut applied = Vec::new();
                     let result = self.table.set_atomically(&req.parameter, &mut *self.validate, &mut applied);
-                    log_results(&req, std::iter::once(&result));
+                    log_results(&req, std::slice::from_ref(&result));
                     notify(&self.changes, &self.table, applied);
                     atomic_r.reply(id, SetParametersAtomicallyResponse { result });
                 },
@@ -301,19 +301,102 @@ fn notify(tx: &mpsc::UnboundedSender<Applied>, table: &ParamTable, changes: Vec<
     }
 }
 
-fn log_results<'a>(
+/// One log line for one set call (`ros2 param set` is one call, `ros2 param
+/// load` another, with every parameter of the file): which parameters were set
+/// (info) or, when any was refused, which and why (warn). `results` has one
+/// entry per parameter (`set_parameters`) or one for all (`..._atomically`).
+fn log_results(
     req: &SetParametersRequest,
-    results: impl Iterator<Item = &'a ros2_client::parameters::raw::SetParametersResult>,
+    results: &[ros2_client::parameters::raw::SetParametersResult],
 ) {
     let names: Vec<&str> = req.parameter.iter().map(|p| p.name.as_str()).collect();
-    for r in results {
-        if r.successful {
-            info!(parameters = ?names, "parameters set");
-        } else {
+    if let Some(line) = set_call_line(&names, results) {
+        match line {
+            SetLine::Set(text) => info!("{text}"),
             // About the user's input: they asked for it.
-            warn!(parameters = ?names, "parameter change refused: {}", r.reason);
+            SetLine::Refused(text) => warn!("{text}"),
         }
     }
+}
+
+/// The line of [`log_results`].
+#[derive(Debug, PartialEq)]
+enum SetLine {
+    Set(String),
+    Refused(String),
+}
+
+/// Names listed in a line, at most; the rest counted.
+const NAMES_IN_LINE: usize = 8;
+
+fn name_list(names: &[&str]) -> String {
+    let mut text = names
+        .iter()
+        .take(NAMES_IN_LINE)
+        .copied()
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > NAMES_IN_LINE {
+        text.push_str(&format!(" and {} more", names.len() - NAMES_IN_LINE));
+    }
+    text
+}
+
+fn set_call_line(
+    names: &[&str],
+    results: &[ros2_client::parameters::raw::SetParametersResult],
+) -> Option<SetLine> {
+    if names.is_empty() {
+        return None;
+    }
+    if results.len() == 1 && names.len() > 1 {
+        // set_parameters_atomically: all or none.
+        let r = &results[0];
+        let n = names.len();
+        return Some(if r.successful {
+            SetLine::Set(format!("{n} parameters set atomically: {}", name_list(names)))
+        } else {
+            SetLine::Refused(format!(
+                "{n} parameters refused atomically ({}): {}",
+                name_list(names),
+                r.reason
+            ))
+        });
+    }
+    let set: Vec<&str> = names
+        .iter()
+        .zip(results)
+        .filter(|(_, r)| r.successful)
+        .map(|(n, _)| *n)
+        .collect();
+    let refused: Vec<String> = names
+        .iter()
+        .zip(results)
+        .filter(|(_, r)| !r.successful)
+        .map(|(n, r)| format!("{n} ({})", r.reason))
+        .collect();
+    let set_text = match set.len() {
+        0 => String::new(),
+        1 => format!("parameter set: {}", set[0]),
+        n => format!("{n} parameters set: {}", name_list(&set)),
+    };
+    if refused.is_empty() {
+        return Some(SetLine::Set(set_text));
+    }
+    let shown: Vec<&str> = refused.iter().take(NAMES_IN_LINE).map(String::as_str).collect();
+    let mut text = format!(
+        "{} parameter change{} refused: {}",
+        refused.len(),
+        if refused.len() == 1 { "" } else { "s" },
+        shown.join("; ")
+    );
+    if refused.len() > NAMES_IN_LINE {
+        text.push_str(&format!("; and {} more", refused.len() - NAMES_IN_LINE));
+    }
+    if !set_text.is_empty() {
+        text = format!("{text}; {set_text}");
+    }
+    Some(SetLine::Refused(text))
 }
 
 fn ok<T>(r: ros2_client::ReadResult<(RmwRequestId, T)>) -> Option<(RmwRequestId, T)> {
@@ -447,5 +530,60 @@ impl Triggers {
                 p.resent < RESEND_AFTER.len()
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros2_client::parameters::raw::SetParametersResult;
+
+    fn ok() -> SetParametersResult {
+        SetParametersResult {
+            successful: true,
+            reason: String::new(),
+        }
+    }
+
+    fn no(why: &str) -> SetParametersResult {
+        SetParametersResult {
+            successful: false,
+            reason: why.to_string(),
+        }
+    }
+
+    #[test]
+    fn one_line_per_set_call() {
+        // A `ros2 param load` of 38 parameters: one line, 8 names and a count.
+        let names: Vec<String> = (0..38).map(|i| format!("p{i}")).collect();
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let results = vec![ok(); 38];
+        let Some(SetLine::Set(line)) = set_call_line(&refs, &results) else {
+            panic!("not a set line");
+        };
+        assert_eq!(
+            line,
+            "38 parameters set: p0, p1, p2, p3, p4, p5, p6, p7 and 30 more"
+        );
+        assert!(line.len() < 120, "{line}");
+        assert_eq!(
+            set_call_line(&["lambda"], &[ok()]),
+            Some(SetLine::Set("parameter set: lambda".into()))
+        );
+        // Refusals: which and why, in the same line as what was set.
+        assert_eq!(
+            set_call_line(&["a", "lambda", "b"], &[ok(), no("read-only"), ok()]),
+            Some(SetLine::Refused(
+                "1 parameter change refused: lambda (read-only); 2 parameters set: a, b".into()
+            ))
+        );
+        // Atomically: one result for all.
+        assert_eq!(
+            set_call_line(&["a", "b"], &[no("b: not a number")]),
+            Some(SetLine::Refused(
+                "2 parameters refused atomically (a, b): b: not a number".into()
+            ))
+        );
+        assert_eq!(set_call_line(&[], &[]), None);
     }
 }
