@@ -369,29 +369,38 @@ fn set_call_line(
         .filter(|(_, r)| r.successful)
         .map(|(n, _)| *n)
         .collect();
-    let refused: Vec<String> = names
-        .iter()
-        .zip(results)
-        .filter(|(_, r)| !r.successful)
-        .map(|(n, r)| format!("{n} ({})", r.reason))
-        .collect();
     let set_text = match set.len() {
         0 => String::new(),
         1 => format!("parameter set: {}", set[0]),
         n => format!("{n} parameters set: {}", name_list(&set)),
     };
-    if refused.is_empty() {
+    // Refusals grouped by reason (the parameter's own name in it as `<name>`):
+    // a file of read-only parameters gives one reason, not one per parameter.
+    let mut groups: Vec<(String, Vec<&str>)> = Vec::new();
+    let mut refused = 0;
+    for (n, r) in names.iter().zip(results).filter(|(_, r)| !r.successful) {
+        refused += 1;
+        let reason = r.reason.replace(n, "<name>");
+        match groups.iter_mut().find(|(g, _)| *g == reason) {
+            Some((_, members)) => members.push(n),
+            None => groups.push((reason, vec![n])),
+        }
+    }
+    if refused == 0 {
         return Some(SetLine::Set(set_text));
     }
-    let shown: Vec<&str> = refused.iter().take(NAMES_IN_LINE).map(String::as_str).collect();
+    let shown: Vec<String> = groups
+        .iter()
+        .take(NAMES_IN_LINE)
+        .map(|(reason, members)| format!("{} ({reason})", name_list(members)))
+        .collect();
     let mut text = format!(
-        "{} parameter change{} refused: {}",
-        refused.len(),
-        if refused.len() == 1 { "" } else { "s" },
+        "{refused} parameter change{} refused: {}",
+        if refused == 1 { "" } else { "s" },
         shown.join("; ")
     );
-    if refused.len() > NAMES_IN_LINE {
-        text.push_str(&format!("; and {} more", refused.len() - NAMES_IN_LINE));
+    if groups.len() > NAMES_IN_LINE {
+        text.push_str(&format!("; and {} other reasons", groups.len() - NAMES_IN_LINE));
     }
     if !set_text.is_empty() {
         text = format!("{text}; {set_text}");
@@ -575,6 +584,19 @@ mod tests {
             set_call_line(&["a", "lambda", "b"], &[ok(), no("read-only"), ok()]),
             Some(SetLine::Refused(
                 "1 parameter change refused: lambda (read-only); 2 parameters set: a, b".into()
+            ))
+        );
+        // The same reason once for all it refused, other reasons apart.
+        let ro = |n: &str| no(&format!("parameter {n} is read-only: restart"));
+        assert_eq!(
+            set_call_line(
+                &["seed", "x", "fresh", "rate"],
+                &[ro("seed"), ok(), ro("fresh"), no("rate: -1 is negative")]
+            ),
+            Some(SetLine::Refused(
+                "3 parameter changes refused: seed, fresh (parameter <name> is read-only: \
+                 restart); rate (<name>: -1 is negative); parameter set: x"
+                    .into()
             ))
         );
         // Atomically: one result for all.

@@ -946,6 +946,9 @@ def main():
     # would be withheld (heartbeat_input_timeout); 0 keeps it beating regardless.
     op = operator(work, "--fresh", "--seed", "7", "--ros-args", "-p",
                   "heartbeat_input_timeout:=0.0")
+    op_started = time.monotonic()
+    import rosnode_checks as rn
+    this = sys.modules[__name__]
     nodes = {"operator": op, "remote": remote(work)}
     try:
         tier.check("nodes start and appear in ros2 node list", wait_nodes,
@@ -967,6 +970,13 @@ def main():
         tier.check("ros2 param list/get/describe", check_param_list_get_describe)
         tier.check("ros2 param set: dynamic applied, read-only and invalid refused",
                    check_param_set)
+        tier.check("ros2 param list of every node answers (timed)", rn.check_param_list_time,
+                   this)
+        tier.check("ros2 param load: one log line", rn.check_param_load_one_line, this, op)
+        tier.check("/parameter_events: rcl's QoS, no fallback warning from ros2 topic echo",
+                   rn.check_parameter_events_qos, this)
+        tier.check("no endpoint under _NODE_NAME_UNKNOWN_ (/clock)",
+                   rn.check_no_unknown_node_endpoints, this)
         tier.check("--params-file and -p in command-line order", check_param_order, work)
         tier.check("ros2 service call operator save/stop_recording", check_operator_services,
                    op, work)
@@ -976,7 +986,11 @@ def main():
         tier.check("remaps: -r __node:= __ns:= and a topic", check_remaps, work)
         time.sleep(1.0)
         tier.check("/rosout: node name, level, --log-level", check_rosout, peer)
+        tier.check("/rosout: a late ros2 topic echo gets nothing older than 10 s",
+                   rn.check_rosout_late_reader, this, op, op_started)
         tier.check("ros2 service call operator reset", check_reset, op, work)
+        tier.check("shutdown within 0.5 s after a long session (timed)",
+                   rn.check_shutdown_time, nodes)
     finally:
         for p in nodes.values():
             p.stop()
@@ -990,6 +1004,16 @@ def main():
                              "unsecured not heard", check_security, work)
         tier.check("DDS Security: secured operator -> secured remote heartbeat (teleop)",
                    check_security_teleop, secured if isinstance(secured, dict) else None)
+        tier.check("discovery LOCALHOST: no packet out of a non-loopback interface, "
+                   "rclpy discovers", rn.check_discovery_localhost, BIN)
+        tier.check("discovery OFF: an rclpy peer does not discover the nodes",
+                   rn.check_discovery_off, BIN)
+        tier.check("discovery SUBNET: an rclpy peer discovers the nodes",
+                   rn.check_discovery_subnet, BIN)
+        tier.check("discovery: an unknown ROS_AUTOMATIC_DISCOVERY_RANGE is an error naming it",
+                   rn.check_discovery_bad_value, BIN, work)
+        tier.check("--log-level name:=level: a named logger's level", rn.check_named_log_level,
+                   this, work)
     finally:
         peer.close()
     ok = tier.summary(time.monotonic() - t0)
