@@ -80,11 +80,10 @@ pub fn take_use_sim_time(p: &mut Parameters) -> Result<(), ParamError> {
 }
 
 /// Ends a node in the order that leaves clean logs and tells peers at once: the
-/// node first, while its spinner task still exists to hear that it must stop
-/// (else ros2-client logs "Cannot notify spin task to stop"); a moment for the
-/// discovery update without the node to go out (`ros2 node list` drops it then,
-/// not when the participant's lease runs out); then the runtime with the
-/// spinner; the context (the DDS participant) last.
+/// node first (the nodes run no ros2-client spinner: nothing else needs it); a
+/// moment for the discovery update without the node to go out (`ros2 node list`
+/// drops it then, not when the participant's lease runs out); then the runtime;
+/// the context (the DDS participant) last. About 0.3 s in all.
 pub fn shut_down(
     node: ros2_client::Node,
     runtime: tokio::runtime::Runtime,

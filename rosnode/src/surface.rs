@@ -7,7 +7,7 @@
 //! let (mut node, surface, param_changes, triggers) =
 //!     rosnode::surface::open(&context, &namespace, name, table, validate, TRIGGERS)?;
 //! let result = runtime.block_on(async {
-//!     let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
+//!     // No ros2-client spinner: nothing here needs one.
 //!     surface.serve(&triggers, work(&mut node, param_changes, &triggers)).await
 //! });
 //! drop(triggers); // the servers before the node (rosnode::shut_down)
@@ -91,7 +91,7 @@ pub fn open<'v>(
 impl<'v> Surface<'v> {
     /// Runs `work` (the node's own loop) while answering parameter requests,
     /// resending the replies of `triggers` and writing `/rosout`; returns what
-    /// `work` returns. Call it inside the runtime, the node's spinner started.
+    /// `work` returns. Call it inside the runtime.
     pub async fn serve<E>(
         self,
         triggers: &Triggers,
