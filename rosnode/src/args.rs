@@ -42,7 +42,12 @@ pub enum ArgsError {
     MissingValue(String),
     /// A `name:=value` that has no `:=`.
     #[error("--ros-args: {option} {value:?} is not of the form name:=value")]
-    NotAssignment { option: String, value: String },
+    NotAssignment {
+        /// The option (`-p`, `-r`).
+        option: String,
+        /// Its value, as given.
+        value: String,
+    },
     /// A `--log-level` that is not `LEVEL` or `logger:=LEVEL` with a ROS
     /// severity.
     #[error(

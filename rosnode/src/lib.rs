@@ -29,6 +29,8 @@
 //!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
 //!   in one place.
 
+#![warn(missing_docs)]
+
 pub mod args;
 pub mod discovery;
 pub mod logging;

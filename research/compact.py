@@ -18,7 +18,7 @@ same code the operator node runs), traces the demonstrations through it with
 * the size of the model message (hsmm_msgs/HsmmModel, CDR, as Cyclone DDS writes it);
 * growth: K and the message size against the number of demonstrations.
 
-    launch_scripts/compact.sh [--seeds 1-10] [--out out/compact]
+    research/compact.sh [--seeds 1-10] [--out out/compact]
 
 writes report.json, report.md and SVG figures.
 """
@@ -174,7 +174,7 @@ def dense_message_size(model):
 
 
 def message_sizes(hsmm, seed):
-    """CDR bytes of HsmmModel, dense (before) and sparse (now), for the README's
+    """CDR bytes of HsmmModel, dense (before) and sparse (now), for docs/compact-models.md's
     cases: each skill at its few and many demonstrations, under every config."""
     print("| skill | learner | demos | K | non-zero a_ij | dense B | sparse B | change |")
     print("|---|---|---|---|---|---|---|---|")
