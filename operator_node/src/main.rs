@@ -254,7 +254,7 @@ async fn serve(
     }
 
     info!("shutting down");
-    let models_before = link.models_sent;
+    let models_before = link.models_sent();
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {
         link.handle(out, session.intent());
@@ -278,7 +278,7 @@ async fn serve(
     // A model written during shutdown: a moment for repairs before its writer
     // goes. Otherwise none (shutdown within 0.5 s: rosnode::shut_down takes
     // 0.2-0.3 s).
-    if link.models_sent > models_before || link.pending_model.is_some() {
+    if link.models_sent() > models_before || link.has_pending_model() {
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
     let s = session.stats();

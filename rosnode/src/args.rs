@@ -281,12 +281,18 @@ mod tests {
         assert_eq!(l.node.as_deref(), Some("warn"));
         assert_eq!(l.stack, [("rustdds".to_string(), "WARN".to_string())]);
         // The node's own logger (with its namespace), or an ancestor of it.
-        let (_, ros) = split("n --ros-args -r __ns:=/lab -r __node:=op --log-level lab.op:=debug")
-            .unwrap();
-        assert_eq!(ros.log_levels("operator_node").node.as_deref(), Some("debug"));
+        let (_, ros) =
+            split("n --ros-args -r __ns:=/lab -r __node:=op --log-level lab.op:=debug").unwrap();
+        assert_eq!(
+            ros.log_levels("operator_node").node.as_deref(),
+            Some("debug")
+        );
         let (_, ros) = split("n --ros-args -r __ns:=/lab/a --log-level lab:=error").unwrap();
         let l = ros.log_levels("remote_node");
-        assert_eq!((l.logger.as_str(), l.node.as_deref()), ("lab.a.remote_node", Some("error")));
+        assert_eq!(
+            (l.logger.as_str(), l.node.as_deref()),
+            ("lab.a.remote_node", Some("error"))
+        );
         // unset: as if not given.
         let (_, ros) =
             split("n --ros-args --log-level debug --log-level remote_node:=unset").unwrap();

@@ -90,10 +90,16 @@ pub enum DiscoveryError {
         "ROS_AUTOMATIC_DISCOVERY_RANGE={value:?} is not one of SUBNET, LOCALHOST, OFF, \
          SYSTEM_DEFAULT (upper case, as rcl reads it; unset means SUBNET)"
     )]
-    UnknownRange { value: String },
+    UnknownRange {
+        /// The value, as given.
+        value: String,
+    },
     /// A variable that is not valid Unicode.
     #[error("{var} is not valid Unicode")]
-    NotUnicode { var: &'static str },
+    NotUnicode {
+        /// The variable.
+        var: &'static str,
+    },
     /// A static peer that names no host.
     #[error(transparent)]
     StaticPeers(#[from] msgs::context::StaticPeersError),
@@ -268,7 +274,11 @@ mod tests {
             ("OFF", Range::Off),
             ("SYSTEM_DEFAULT", Range::SystemDefault),
         ] {
-            assert_eq!(settings(&[(RANGE_VAR, value)]).unwrap().range, range, "{value}");
+            assert_eq!(
+                settings(&[(RANGE_VAR, value)]).unwrap().range,
+                range,
+                "{value}"
+            );
         }
     }
 
@@ -338,7 +348,11 @@ mod tests {
                 (STATIC_PEERS_VAR, "10.0.0.2; robot.local;10.0.0.2"),
             ])
             .unwrap();
-            assert_eq!(d.static_peers, vec![ip("10.0.0.2"), ip("10.0.0.9")], "{range}");
+            assert_eq!(
+                d.static_peers,
+                vec![ip("10.0.0.2"), ip("10.0.0.9")],
+                "{range}"
+            );
             assert!(d.warnings.is_empty());
         }
         let e = settings(&[(STATIC_PEERS_VAR, "10.0.0.2;no-such-host")]).unwrap_err();

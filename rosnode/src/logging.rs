@@ -145,8 +145,7 @@ pub fn filter_directives(levels: &LogLevels) -> Result<String, String> {
 /// naming it).
 pub fn init_tracing(levels: &LogLevels) -> Result<(), String> {
     let directives = filter_directives(levels)?;
-    let filter =
-        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(directives));
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(directives));
     let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));

@@ -257,9 +257,9 @@ pub fn context(
         }
     })?;
     #[allow(unused_mut)]
-    let mut builder = discovery.apply(
-        ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id),
-    );
+    let mut builder = discovery.apply(ros2_client::dds::rustdds::DomainParticipantBuilder::new(
+        domain_id,
+    ));
     #[cfg(feature = "security")]
     if let Security::Enclave { dir, .. } = security {
         use ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles as Files;

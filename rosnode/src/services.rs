@@ -356,7 +356,10 @@ fn set_call_line(
         let r = &results[0];
         let n = names.len();
         return Some(if r.successful {
-            SetLine::Set(format!("{n} parameters set atomically: {}", name_list(names)))
+            SetLine::Set(format!(
+                "{n} parameters set atomically: {}",
+                name_list(names)
+            ))
         } else {
             SetLine::Refused(format!(
                 "{n} parameters refused atomically ({}): {}",
@@ -402,7 +405,10 @@ fn set_call_line(
         shown.join("; ")
     );
     if groups.len() > NAMES_IN_LINE {
-        text.push_str(&format!("; and {} other reasons", groups.len() - NAMES_IN_LINE));
+        text.push_str(&format!(
+            "; and {} other reasons",
+            groups.len() - NAMES_IN_LINE
+        ));
     }
     if !set_text.is_empty() {
         text = format!("{text}; {set_text}");
