@@ -38,14 +38,15 @@ pub struct Link {
     /// Model messages handed to DDS (fewer than the session's publications when
     /// a newer revision replaced one still waiting for its save or a send window).
     models_sent: u64,
-    /// The heartbeat's `frame_id` parts ([`msgs::HeartbeatFrame`]).
+    /// The operator session's id, in every heartbeat's `frame_id`
+    /// ([`OperatorSession::heartbeat_frame`]).
     session_id: String,
-    model_id: String,
 }
 
 impl Link {
     /// Outputs on these publishers, saves through `saver` to `path`; the heartbeat
-    /// names the pairing `session_id` / `model_id`.
+    /// names the operator session `session_id` (and the session's model id and
+    /// revision, read at every beat: `~/reset` changes them).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         model_pub: Publisher<HsmmModel>,
@@ -55,7 +56,6 @@ impl Link {
         path: PathBuf,
         saver: Saver,
         session_id: String,
-        model_id: String,
     ) -> Link {
         Link {
             model_pub,
@@ -69,7 +69,6 @@ impl Link {
             gate: PublishGate::default(),
             models_sent: 0,
             session_id,
-            model_id,
         }
     }
 
@@ -88,7 +87,7 @@ impl Link {
         self.models_sent
     }
 
-    pub fn handle(&mut self, out: Output, intent: Option<msgs::Intent>) {
+    pub fn handle(&mut self, out: Output, session: &OperatorSession) {
         match out {
             Output::SaveModel(model) => {
                 let ticket = self.saver.request(model);
@@ -101,11 +100,9 @@ impl Link {
             Output::Heartbeat => {
                 let beat = Header {
                     stamp: Time::now(),
-                    frame_id: msgs::HeartbeatFrame::format_with(
-                        &self.session_id,
-                        &self.model_id,
-                        intent.as_ref(),
-                    ),
+                    // Read from the session at every beat: `~/reset` changes the
+                    // model id (issue 20).
+                    frame_id: session.heartbeat_frame(&self.session_id),
                 };
                 let r = self.heartbeat_pub.publish(beat);
                 self.lossy(r);

@@ -173,13 +173,12 @@ async fn serve(
         path.to_path_buf(),
         saver,
         session_id[..16].to_string(),
-        model_id.clone(),
     );
 
     loop {
         let t = now();
         while let Some(out) = session.poll_output(t) {
-            link.handle(out, session.intent());
+            link.handle(out, &session);
         }
         let retry = link
             .has_pending_model()
@@ -257,7 +256,7 @@ async fn serve(
     let models_before = link.models_sent();
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {
-        link.handle(out, session.intent());
+        link.handle(out, &session);
     }
     // The last save finishes (it is never abandoned), then its model goes out.
     while link.saving() {
@@ -266,7 +265,7 @@ async fn serve(
             None => break,
         }
         while let Some(out) = session.poll_output(now()) {
-            link.handle(out, session.intent());
+            link.handle(out, &session);
         }
     }
     // Give the last model a moment to reach the readers that are matched.

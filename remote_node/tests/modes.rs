@@ -158,6 +158,8 @@ fn without_a_model_the_arm_holds() {
         .map(|i| (r.arm.q[i] - held[i]).abs())
         .fold(0.0, f64::max);
     assert!(moved < 1e-9, "{moved}");
+    // The hold says why (issue 20: the reason was empty).
+    assert_eq!(r.c.status(r.t).reason, "link lost and no model: holding");
 }
 
 #[test]
@@ -261,6 +263,9 @@ fn goals_explicit_or_inferred() {
 fn model_revisions() {
     let mut r = Run::new(committing());
     let m = |rev| HsmmModel::from(&small_model(rev));
+    // Paired (a hand-written heartbeat: no model id, no revision announced);
+    // before any pairing an older revision would wait pending, not be refused.
+    r.c.handle_heartbeat(r.t);
     assert!(matches!(
         r.c.handle_model(r.t, &m(5)),
         Ok(ModelUpdate::Accepted { revision: 5, .. })
