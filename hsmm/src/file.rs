@@ -20,7 +20,9 @@
 //! "time_constant"}` and `"state_kinds": [K of "start" | "motion" | "rest"]`
 //! (together, and only with the statistics); with progress-aware assignment
 //! (`rest.progress_beta` > 0, absent when 0) also `"progress_means": [K]`, each
-//! state's mean progress `p̄_i` in seconds. `"goal_names": [K]` (optional, `""`
+//! state's mean progress `p̄_i` in seconds; with the speed over a window
+//! (`rest.window` > 0, absent when 0) also `"rest_noise": {"sum_squares",
+//! "count"}`, the noise floor measured so far. `"goal_names": [K]` (optional, `""`
 //! for an unnamed state) names end states. Reading a file always validates the model: a file that
 //! parses but describes an invalid model is an error naming the field and state.
 
@@ -29,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
 use crate::model::{LearningStatistics, Model, RestStatistics};
-use crate::rest::{RestParams, StateKind};
+use crate::rest::{NoiseFloor, RestParams, StateKind};
 
 /// The value of the `format` key.
 pub const FORMAT: &str = "hsmm-model/1";
@@ -72,6 +74,8 @@ pub struct ModelFile {
     state_kinds: Option<Vec<StateKind>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     progress_means: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rest_noise: Option<NoiseFloor>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     goal_names: Vec<String>,
 }
@@ -132,17 +136,22 @@ impl TryFrom<ModelFile> for Model {
         let transitions =
             matrix("transitions", None, &f.transitions, k).map_err(|e| e.to_string())?;
         let progress_given = f.progress_means.is_some();
+        let noise_given = f.rest_noise.is_some();
         let rest = match (f.rest, f.state_kinds) {
             (None, None) => None,
             (Some(params), Some(kinds)) => Some(RestStatistics {
                 params,
                 kinds,
                 progress_means: f.progress_means,
+                noise: f.rest_noise,
             }),
             _ => return Err("rest and state_kinds must be given together or not at all".into()),
         };
         if rest.is_none() && progress_given {
             return Err("progress_means belongs to rest-aware learning: it needs rest (with progress_beta) and state_kinds".into());
+        }
+        if rest.is_none() && noise_given {
+            return Err("rest_noise belongs to rest-aware learning: it needs rest (with window) and state_kinds".into());
         }
         if rest.is_some() && f.state_counts.is_none() {
             return Err("rest and state_kinds are learning statistics: they need state_counts, start_counts, transition_counts, duration_m2 and end_counts".into());
@@ -239,6 +248,10 @@ impl From<Model> for ModelFile {
                 .as_ref()
                 .and_then(|s| s.rest.as_ref())
                 .and_then(|r| r.progress_means.clone()),
+            rest_noise: stats
+                .as_ref()
+                .and_then(|s| s.rest.as_ref())
+                .and_then(|r| r.noise),
             state_kinds: stats.and_then(|s| s.rest).map(|r| r.kinds),
             goal_names: m.goal_names,
         }

@@ -257,6 +257,12 @@ impl OnlineLearner {
         }
         let progress_means = stats.rest.as_ref().and_then(|r| r.progress_means.as_ref());
         let mut learner = Self::new(params, model.dimension_names.clone(), model.dt)?;
+        if let (Some(detector), Some(noise)) = (
+            learner.rest.as_mut(),
+            stats.rest.as_ref().and_then(|r| r.noise),
+        ) {
+            detector.set_noise(noise);
+        }
         learner.model_id = model.model_id.clone();
         learner.revision = model.revision;
         learner.transition_counts = stats.transition_counts.clone();
@@ -468,6 +474,7 @@ impl OnlineLearner {
                     progress_means: params
                         .progress()
                         .then(|| self.states.iter().map(|s| s.progress_mean).collect()),
+                    noise: self.rest.as_ref().and_then(|d| d.noise()),
                 }),
             }),
         })

@@ -59,4 +59,4 @@ pub use learner::{Assignment, LearnerParams, Merge, OnlineLearner};
 pub use lqr::{Gains, LqrSettings, Rollout, Tracker};
 pub use map::LinearMap;
 pub use model::{LearningStatistics, Model, RestStatistics};
-pub use rest::{RestDetector, RestParams, StateKind};
+pub use rest::{NoiseFloor, RestDetector, RestParams, SpeedEstimator, StateKind};

@@ -186,9 +186,20 @@ struct RestArgs {
     /// Filtered speed above which the arm leaves rest (units/s).
     #[arg(long, default_value_t = 0.06, allow_negative_numbers = true)]
     rest_leave_speed: f64,
-    /// Time constant of the speed filter, s.
+    /// Time constant of the speed filter, s (only with --rest-window 0).
     #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     rest_time_constant: f64,
+    /// The speed is the least-squares slope over this many seconds of samples,
+    /// and the speed thresholds are raised when the measured sensor noise needs
+    /// it (see --rest-noise-multiple); 0: the low-pass filtered one-step speed of
+    /// models before issue 19 (noise of 0.2 mrad at 50 Hz hides every rest).
+    #[arg(long, default_value_t = hsmm::rest::DEFAULT_WINDOW, allow_negative_numbers = true)]
+    rest_window: f64,
+    /// With --rest-window: both speed thresholds are raised to keep the enter
+    /// threshold at least this many times the RMS speed that the measured noise
+    /// alone shows (0: never raised).
+    #[arg(long, default_value_t = hsmm::rest::DEFAULT_NOISE_MULTIPLE, allow_negative_numbers = true)]
+    rest_noise_multiple: f64,
     /// Merge two states of one kind whose means come within the kind's threshold
     /// and that no transition joins (needs --rest-lambda).
     #[arg(long, requires = "rest_lambda")]
@@ -364,7 +375,8 @@ fn run(cli: Cli) -> Result<()> {
                                 rest.rest_time_constant,
                             )?
                             .with_merge(rest.rest_merge)
-                            .with_progress(rest.rest_progress_beta)?,
+                            .with_progress(rest.rest_progress_beta)?
+                            .with_window(rest.rest_window, rest.rest_noise_multiple)?,
                         );
                     }
                     let mut l = OnlineLearner::new(params, file.dimension_names, file.dt)

@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
-use crate::rest::{RestParams, StateKind};
+use crate::rest::{NoiseFloor, RestParams, StateKind};
 
 /// Tolerance for "sums to one" and for symmetry of covariances.
 pub const PROBABILITY_TOLERANCE: f64 = 1e-6;
@@ -54,6 +54,9 @@ pub struct RestStatistics {
     /// `p̄_i`, each state's mean progress (seconds since its samples' motion
     /// began; [`RestParams::progress_beta`]): present exactly when `β > 0`.
     pub progress_means: Option<Vec<f64>>,
+    /// The noise floor measured so far (the speed over a window,
+    /// [`RestParams::window`] `> 0`): present exactly then.
+    pub noise: Option<NoiseFloor>,
 }
 
 /// A hidden semi-Markov model with Gaussian observations and Gaussian durations.
@@ -280,6 +283,27 @@ impl Model {
                     return Err(ModelError::NegativeWeight { field: name, value })
                 }
                 _ => {}
+            }
+            match (&rest.noise, rest.params.window > 0.0) {
+                (None, false) => {}
+                (None, true) => {
+                    return Err(ModelError::Requires {
+                        field: "rest_noise",
+                        reason:
+                            "missing, but rest.window > 0 needs the measured noise floor to resume",
+                    })
+                }
+                (Some(_), false) => {
+                    return Err(ModelError::Requires {
+                        field: "rest_noise",
+                        reason: "given, but rest.window is 0 (no speed over a window)",
+                    })
+                }
+                (Some(n), true) => {
+                    if let Err(crate::LearnError::NegativeParameter { name, value }) = n.check() {
+                        return Err(ModelError::NegativeWeight { field: name, value });
+                    }
+                }
             }
             match (&rest.progress_means, rest.params.progress()) {
                 (None, false) => {}

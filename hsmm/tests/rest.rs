@@ -203,7 +203,8 @@ fn the_file_keeps_the_kinds_and_refuses_broken_ones() {
 
 proptest! {
     /// Learning in one go equals learning, saving, reloading and learning on,
-    /// bit for bit (without and with progress-aware assignment); and every
+    /// bit for bit (without and with progress-aware assignment, with the filtered
+    /// one-step speed and with the speed over a window); and every
     /// sample joins a state of its own kind.
     #[test]
     fn resumes_exactly_and_keeps_kinds_apart(
@@ -211,8 +212,15 @@ proptest! {
         split in 0usize..5,
         steps in 60usize..150,
         beta in prop::sample::select(vec![0.0, 0.3, 1.0]),
+        window in prop::sample::select(vec![0.0, 0.2]),
     ) {
-        let rest_params = || rest_params().with_progress(beta).unwrap();
+        let rest_params = || {
+            rest_params()
+                .with_progress(beta)
+                .unwrap()
+                .with_window(window, 3.0)
+                .unwrap()
+        };
         let demos: Vec<_> = goals
             .iter()
             .map(|&(x, y)| reach([0.0, 0.0], [x, y], steps, 40))
