@@ -27,7 +27,16 @@ operator_node:
       lambda: 0.14
       enter_speed: 0.03     # rad/s: comes to rest below this ...
       leave_speed: 0.06     # ... leaves rest above this (hysteresis)
-      time_constant: 0.05   # s: low-pass filter of the speed
+      time_constant: 0.05   # s: low-pass filter of the speed (only with window: 0)
+      # The joint speed is the least-squares slope over this many seconds (not one
+      # difference of two samples, which joint noise of 0.2 mrad at 50 Hz already
+      # lifts above enter_speed), and both speed thresholds rise so that
+      # enter_speed stays at least noise_multiple times the speed the measured
+      # joint noise alone shows (the noise floor is measured online and saved in
+      # the model file). window: 0 is the filtered one-step speed of models learned
+      # before (a file of before is refused at this default; use fresh). docs/sensors.md.
+      window: 0.2
+      noise_multiple: 3.0
       # Merge two states of one kind whose means come within their threshold
       # (lambda, rest.lambda) and that no transition joins; exact (as if their
       # samples had gone to one state). README: "Compact models".
@@ -88,6 +97,12 @@ operator_node:
       stop_time: 0.5
       min_duration: 1.0     # shorter demonstrations are discarded (s)
       pre_roll: 0.3         # seconds before the detection that belong to it
+      # The joint speed is the least-squares slope over this window (s; 0: one
+      # difference of two grid samples, which 0.2 mrad of joint noise lifts to
+      # 0.04 rad/s), and both speeds rise so that stop_speed stays at least
+      # noise_multiple times the speed the measured joint noise alone shows.
+      window: 0.2
+      noise_multiple: 3.0
     # A JointTrajectory with the same stamp and content as one taken within this many
     # seconds is a repeat (ros2 topic pub -t 3) and is ignored.
     trajectory_repeat_window: 10.0

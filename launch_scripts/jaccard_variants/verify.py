@@ -15,7 +15,8 @@ HSMM = sys.argv[1] if len(sys.argv) > 1 else str(Path(__file__).resolve().parent
 BETA = float(sys.argv[2]) if len(sys.argv) > 2 else 0.0
 which = sys.argv[3] if len(sys.argv) > 3 else "all"
 args = ["--lambda", "0.2", "--gamma", "1e-4", "--rest-lambda", "0.14", "--rest-enter-speed", "0.03",
-        "--rest-leave-speed", "0.06", "--rest-time-constant", "0.05", "--rest-merge"]
+        "--rest-leave-speed", "0.06", "--rest-time-constant", "0.05", "--rest-merge",
+        "--rest-window", "0"]  # progress.py implements the filtered one-step speed
 if BETA > 0:
     args += ["--rest-progress-beta", str(BETA)]
 bad = 0; n = 0

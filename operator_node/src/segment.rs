@@ -1,8 +1,16 @@
 //! Automatic segmentation of demonstrations by arm motion.
 //!
 //! Works on the resampled grid (so it is independent of the publisher's rate). The
-//! joint speed of grid sample `n` is `v_n = ‖q_n − q_{n−1}‖₂ / dt`. With two
-//! thresholds (hysteresis, `stop_speed < start_speed`):
+//! joint speed of grid sample `n` is, with a window (`window_steps = W > 0`, the
+//! default), the norm of the least-squares slope over the last `W` grid samples
+//! (`hsmm::SpeedEstimator`, the speed of rest-aware learning: white joint noise
+//! of variance `σ²` moves it by `σ/√(S·dt²)`, `S = W(W²−1)/12`, instead of
+//! `√2·σ/dt`), and both thresholds are raised by `max(1, k·v_n/stop_speed)`,
+//! `v_n` the speed of the noise floor measured online from the stream's third
+//! differences (`k` = `noise_multiple`); until `W` samples of the stream are in,
+//! the speed counts as 0. Without a window (`W = 0`) it is one difference,
+//! `v_n = ‖q_n − q_{n−1}‖₂ / dt`. With two thresholds (hysteresis,
+//! `stop_speed < start_speed`):
 //!
 //! - **idle → moving** when `v > start_speed` for `start_steps` consecutive steps;
 //!   the demonstration then begins `pre_roll_steps` before the first of them (the
@@ -17,6 +25,8 @@
 //! samples are ever held.
 
 use std::collections::VecDeque;
+
+use hsmm::SpeedEstimator;
 
 use crate::settings::Segmentation;
 
@@ -56,6 +66,8 @@ pub struct Segmenter {
     held: VecDeque<(i64, Vec<f64>)>,
     /// Recycled rows.
     spare: Vec<Vec<f64>>,
+    /// The speed over a window (`cfg.window_steps > 0`).
+    window: Option<SpeedEstimator>,
 }
 
 impl Segmenter {
@@ -71,6 +83,19 @@ impl Segmenter {
             below: 0,
             held: VecDeque::new(),
             spare: Vec::new(),
+            window: (cfg.window_steps > 0)
+                .then(|| SpeedEstimator::new(cfg.window_steps, dt, dimension)),
+        }
+    }
+
+    /// The factor both speeds are raised by for the measured noise (1 without a
+    /// window or with `noise_multiple` 0).
+    pub fn threshold_scale(&self) -> f64 {
+        match &self.window {
+            Some(w) if self.cfg.noise_multiple > 0.0 => {
+                (self.cfg.noise_multiple * w.noise_speed() / self.cfg.stop_speed).max(1.0)
+            }
+            _ => 1.0,
         }
     }
 
@@ -91,7 +116,11 @@ impl Segmenter {
 
     /// One grid sample, at grid time `t`.
     pub fn push(&mut self, t: i64, q: &[f64], sink: &mut impl Sink) {
-        let speed = if self.has_prev {
+        let speed = if let Some(w) = &mut self.window {
+            // Compared with thresholds raised by the noise: the same as the
+            // speed divided by the factor.
+            w.push(q).unwrap_or(0.0) / self.threshold_scale()
+        } else if self.has_prev {
             let d2: f64 = q
                 .iter()
                 .zip(&self.prev)
@@ -161,6 +190,9 @@ impl Segmenter {
         }
         self.go_idle();
         self.has_prev = false;
+        if let Some(w) = &mut self.window {
+            w.begin();
+        }
     }
 
     fn update_below(&mut self, speed: f64) {
@@ -230,6 +262,8 @@ mod tests {
             stop_steps: 3,
             min_steps: 8,
             pre_roll_steps: 1,
+            window_steps: 0,
+            noise_multiple: 0.0,
         }
     }
 
@@ -332,5 +366,53 @@ mod tests {
         f.speeds(&[2.0; 3]);
         f.finish();
         assert_eq!(f.log.events, ["discard 3"]);
+    }
+
+    /// 7 joints with white noise of σ = 1 mrad at 100 Hz, the node's speeds
+    /// (0.1, 0.03 rad/s): one difference sees motion everywhere (about 0.2 rad/s
+    /// of noise); the window finds exactly the one reach, and the rest at its end.
+    #[test]
+    fn joint_noise_makes_no_demonstration_with_a_window() {
+        use rand::{Rng, SeedableRng};
+        let dt = 0.01;
+        let cfg = |window_steps, noise_multiple| Segmentation {
+            start_speed: 0.1,
+            stop_speed: 0.03,
+            start_steps: 10,
+            stop_steps: 50,
+            min_steps: 100,
+            pre_roll_steps: 30,
+            window_steps,
+            noise_multiple,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // Box–Muller: N(0, σ²) from two uniforms.
+        let mut gauss = move || {
+            let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+            1e-3 * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let mut stream = Vec::new();
+        for n in 0..1300 {
+            // 3 s at rest, a 3 s minimum-jerk reach of 1 rad per joint, 7 s at rest.
+            let s = ((n as f64 - 300.0) / 300.0).clamp(0.0, 1.0);
+            let p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+            stream.push((0..7).map(|_| p + gauss()).collect::<Vec<f64>>());
+        }
+        let run = |cfg: Segmentation| {
+            let mut seg = Segmenter::new(cfg, dt, 7);
+            let mut log = Log::default();
+            for (t, q) in stream.iter().enumerate() {
+                seg.push(t as i64, q, &mut log);
+            }
+            seg.finish(&mut log);
+            log.events
+        };
+        let one_difference = run(cfg(0, 0.0));
+        assert_eq!(one_difference, ["begin", "end 1300"], "{one_difference:?}");
+        let windowed = run(cfg(20, 3.0));
+        assert_eq!(windowed.len(), 2, "{windowed:?}");
+        let len: usize = windowed[1].strip_prefix("end ").unwrap().parse().unwrap();
+        // From the pre-roll before the reach to 0.5 s of rest after it.
+        assert!((330..=420).contains(&len), "{windowed:?}");
     }
 }

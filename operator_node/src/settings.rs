@@ -39,9 +39,18 @@ pub struct Config {
     /// … and leaves rest when it rises above this (rad/s).
     #[serde(rename = "rest.leave_speed")]
     pub rest_leave_speed: f64,
-    /// Time constant of the speed filter (s).
+    /// Time constant of the speed filter (s; only with `rest.window` 0).
     #[serde(rename = "rest.time_constant")]
     pub rest_time_constant: f64,
+    /// Seconds: the joint speed is the least-squares slope over this window, and
+    /// the speed thresholds rise with the measured joint noise
+    /// (`hsmm::RestParams::window`); 0: the filtered one-step speed of before.
+    #[serde(rename = "rest.window")]
+    pub rest_window: f64,
+    /// `k` of `hsmm::RestParams::noise_multiple`: the enter threshold is kept at
+    /// least `k` times the speed the measured noise alone shows (0: never raised).
+    #[serde(rename = "rest.noise_multiple")]
+    pub rest_noise_multiple: f64,
     /// Merge two states of one kind whose means come within their threshold and
     /// that no transition joins (`hsmm::RestParams::merge`).
     #[serde(rename = "rest.merge")]
@@ -116,6 +125,16 @@ pub struct Config {
     /// Seconds of samples before the motion was detected that belong to it.
     #[serde(rename = "segmentation.pre_roll")]
     pub pre_roll: f64,
+    /// Seconds: the joint speed is the least-squares slope over this window, and
+    /// both speeds rise with the measured joint noise (`hsmm::SpeedEstimator`);
+    /// 0: one difference of two grid samples (noise of 0.2 mrad at 100 Hz
+    /// already shows 0.04 rad/s).
+    #[serde(rename = "segmentation.window")]
+    pub segmentation_window: f64,
+    /// Both speeds are raised so that `stop_speed` stays at least this many
+    /// times the speed the measured noise alone shows (0: never raised).
+    #[serde(rename = "segmentation.noise_multiple")]
+    pub segmentation_noise_multiple: f64,
     /// A `JointTrajectory` equal to one taken within this many seconds (same
     /// stamp, same content) is a repeat (`ros2 topic pub -t 3`) and is ignored.
     pub trajectory_repeat_window: f64,
@@ -135,6 +154,8 @@ impl Default for Config {
             rest_enter_speed: 0.03,
             rest_leave_speed: 0.06,
             rest_time_constant: 0.05,
+            rest_window: hsmm::rest::DEFAULT_WINDOW,
+            rest_noise_multiple: hsmm::rest::DEFAULT_NOISE_MULTIPLE,
             rest_merge: true,
             rest_progress_beta: 0.3,
             max_states: 512,
@@ -162,6 +183,8 @@ impl Default for Config {
             stop_time: 0.5,
             min_duration: 1.0,
             pre_roll: 0.3,
+            segmentation_window: hsmm::rest::DEFAULT_WINDOW,
+            segmentation_noise_multiple: hsmm::rest::DEFAULT_NOISE_MULTIPLE,
             trajectory_repeat_window: 10.0,
             warn_interval: 5.0,
         }
@@ -213,6 +236,11 @@ pub struct Segmentation {
     pub min_steps: usize,
     /// Steps before the detection that belong to the demonstration.
     pub pre_roll_steps: usize,
+    /// Samples of the least-squares speed window (≥ 4); 0: one difference.
+    pub window_steps: usize,
+    /// `k`: both speeds are raised to keep `stop_speed ≥ k·v_n`, `v_n` the speed
+    /// of the measured noise (0: never).
+    pub noise_multiple: f64,
 }
 
 /// Everything the node needs, checked.
@@ -419,11 +447,18 @@ impl Config {
         let stop_time = non_negative("segmentation.stop_time", self.stop_time, "s")?;
         let min_duration = non_negative("segmentation.min_duration", self.min_duration, "s")?;
         let pre_roll = non_negative("segmentation.pre_roll", self.pre_roll, "s")?;
+        let window = non_negative("segmentation.window", self.segmentation_window, "s")?;
+        let noise_multiple = non_negative(
+            "segmentation.noise_multiple",
+            self.segmentation_noise_multiple,
+            "",
+        )?;
         for (key, value) in [
             ("segmentation.start_time", start_time),
             ("segmentation.stop_time", stop_time),
             ("segmentation.min_duration", min_duration),
             ("segmentation.pre_roll", pre_roll),
+            ("segmentation.window", window),
         ] {
             if value / self.dt > 1e6 {
                 return Err(bad(
@@ -439,6 +474,12 @@ impl Config {
             stop_steps: steps(stop_time, self.dt, 1),
             min_steps: steps(min_duration, self.dt, 1),
             pre_roll_steps: steps(pre_roll, self.dt, 0),
+            window_steps: if window > 0.0 {
+                hsmm::SpeedEstimator::samples_for(window, self.dt)
+            } else {
+                0
+            },
+            noise_multiple,
         });
         let repeat = non_negative(
             "trajectory_repeat_window",
@@ -523,6 +564,15 @@ impl Config {
                     ),
                 )
             })?;
+        let rest = rest
+            .with_window(self.rest_window, self.rest_noise_multiple)
+            .map_err(|e| {
+                let (key, value) = match e {
+                    hsmm::LearnError::NegativeParameter { name, value } => (name, value),
+                    _ => ("rest.window", self.rest_window),
+                };
+                bad(key, format!("{value} is not a finite number >= 0 (0: off)"))
+            })?;
         Ok(learner.with_rest(rest))
     }
 
@@ -563,6 +613,7 @@ mod tests {
             ),
             (10, 50, 100, 30)
         );
+        assert_eq!((seg.window_steps, seg.noise_multiple), (20, 3.0));
         assert_eq!(s.seed, None);
         assert_eq!(s.joints.len(), 7);
     }
@@ -570,11 +621,15 @@ mod tests {
     #[test]
     fn each_bad_value_names_its_key() {
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 18] = [
+        let cases: &[(&str, Edit)] = &[
             ("rest.lambda", |c| c.rest_lambda = 0.0),
             ("rest.progress_beta", |c| c.rest_progress_beta = -0.1),
             ("rest.progress_beta", |c| c.rest_progress_beta = f64::NAN),
             ("rest.time_constant", |c| c.rest_time_constant = f64::NAN),
+            ("rest.window", |c| c.rest_window = -0.2),
+            ("rest.noise_multiple", |c| {
+                c.rest_noise_multiple = f64::INFINITY
+            }),
             ("rest.enter_speed", |c| c.rest_enter_speed = 0.1),
             ("max_states", |c| c.max_states = 0),
             ("joints", |c| c.joints.clear()),
@@ -590,13 +645,17 @@ mod tests {
             ("heartbeat_rate", |c| c.heartbeat_rate = -20.0),
             ("segmentation.stop_speed", |c| c.stop_speed = 0.2),
             ("segmentation.pre_roll", |c| c.pre_roll = f64::NAN),
+            ("segmentation.window", |c| c.segmentation_window = -1.0),
+            ("segmentation.noise_multiple", |c| {
+                c.segmentation_noise_multiple = f64::NAN
+            }),
             ("model_file", |c| c.model_file = " ".into()),
         ];
         for (key, edit) in cases {
             let mut c = Config::default();
             edit(&mut c);
             let e = c.validate().unwrap_err();
-            assert_eq!(e.key, key, "{e}");
+            assert_eq!(e.key, *key, "{e}");
             assert!(
                 e.to_string().starts_with(&format!("parameter {key}: ")),
                 "{e}"
