@@ -260,6 +260,117 @@ impl Generator {
         Ok(states)
     }
 
+    /// The most likely **state sequence** with expected durations: the start's
+    /// most likely cell (state and remaining steps, or "ended") of the start
+    /// table, then the most probable path of the (goal-restricted) chain from
+    /// that state to an ending — `argmax Π (1 − τ_i)·a_ij · τ_end` over paths,
+    /// Dijkstra on `−ln` of the weights (exact: the weights are at most 1) — each
+    /// later state held for its expected duration `Σ_d d·p_i(d)` (rounded, at
+    /// least 1), the first for the expected remaining steps of its own row; the
+    /// last state holds to the end of the horizon. Unlike
+    /// [`deterministic`](Self::deterministic) (the most likely state at each
+    /// step), it never leaves out a state of the path: a short state between
+    /// long ones is never the most likely one at any single step, but the task
+    /// passes through it.
+    pub fn most_likely_sequence(
+        &self,
+        start: &Start,
+        steps: usize,
+        goal: Option<usize>,
+    ) -> Result<Vec<usize>, GenerateError> {
+        let Prepared { chain, table, done } = self.prepare(start, goal)?;
+        let chain = chain.as_ref().unwrap_or(&self.chain);
+        let k = self.state_count();
+        let d_max = chain.durations().d_max();
+        let occupation: Vec<f64> = table.chunks(d_max).map(|r| r.iter().sum()).collect();
+        let first = argmax(&occupation);
+        let ended = argmax(&done);
+        if done[ended] > occupation[first] {
+            return Ok(vec![ended; steps]);
+        }
+        let row = &table[first * d_max..(first + 1) * d_max];
+        let mass: f64 = row.iter().sum();
+        let remaining: f64 = row
+            .iter()
+            .enumerate()
+            .map(|(r, p)| (r + 1) as f64 * p)
+            .sum::<f64>()
+            / mass;
+        let expected = |i: usize| -> usize {
+            let pmf = chain.durations().pmf(i);
+            let mean: f64 = pmf
+                .iter()
+                .enumerate()
+                .map(|(d, p)| (d + 1) as f64 * p)
+                .sum();
+            (mean.round() as usize).max(1)
+        };
+        // Dijkstra from `first`: cost = −ln Π (1 − τ_i) a_ij.
+        let mut cost = vec![f64::INFINITY; k];
+        let mut parent = vec![usize::MAX; k];
+        let mut settled = vec![false; k];
+        cost[first] = 0.0;
+        for _ in 0..k {
+            let Some(i) = (0..k)
+                .filter(|&i| !settled[i] && cost[i].is_finite())
+                .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
+            else {
+                break;
+            };
+            settled[i] = true;
+            let stay = 1.0 - chain.end_probability(i);
+            if stay <= 0.0 {
+                continue;
+            }
+            for (j, &a) in chain.row(i).iter().enumerate() {
+                let w = stay * a;
+                if w > 0.0 && !settled[j] && cost[i] - w.ln() < cost[j] {
+                    cost[j] = cost[i] - w.ln();
+                    parent[j] = i;
+                }
+            }
+        }
+        // The best ending: in the goal, or wherever the task may end.
+        let end = (0..k)
+            .filter(|&i| cost[i].is_finite() && chain.end_probability(i) > 0.0)
+            .filter(|&i| goal.is_none_or(|g| g == i))
+            .min_by(|&a, &b| {
+                let ca = cost[a] - chain.end_probability(a).ln();
+                let cb = cost[b] - chain.end_probability(b).ln();
+                ca.total_cmp(&cb)
+            })
+            .ok_or(match goal {
+                Some(g) => GenerateError::GoalUnreachable { goal: g },
+                None => GenerateError::BadStartDistribution("no path to an end state".into()),
+            })?;
+        let mut path = vec![end];
+        while let Some(&i) = path.last() {
+            if i == first {
+                break;
+            }
+            path.push(parent[i]);
+        }
+        path.reverse();
+        let mut states = Vec::with_capacity(steps);
+        for (n, &i) in path.iter().enumerate() {
+            let stay = if n == 0 {
+                (remaining.round() as usize).max(1)
+            } else {
+                expected(i)
+            };
+            let take = if n + 1 == path.len() {
+                steps - states.len()
+            } else {
+                stay.min(steps - states.len())
+            };
+            states.extend(std::iter::repeat_n(i, take));
+            if states.len() >= steps {
+                break;
+            }
+        }
+        Ok(states)
+    }
+
     /// Draws `q_1..q_steps`: the first state and its (remaining) duration from the
     /// start; when a stay of `i` ends, the task ends with probability `τ_i`,
     /// otherwise the next state is drawn from row `a_i·` and its duration from

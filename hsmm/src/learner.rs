@@ -189,6 +189,12 @@ pub struct OnlineLearner {
     /// The kind of the previous sample of this demonstration (`None` before its
     /// first sample).
     previous_kind: Option<StateKind>,
+    /// States this demonstration has visited (distinct visits).
+    visited: Vec<bool>,
+    /// Distinct visits: motions completed so far in this demonstration (the
+    /// stage of a rest sample), and the kind of the previous sample.
+    stage: f64,
+    stage_kind: Option<StateKind>,
 }
 
 impl OnlineLearner {
@@ -221,6 +227,9 @@ impl OnlineLearner {
             rest: params.rest.map(|r| RestDetector::new(r, dt, d)),
             progress: 0.0,
             previous_kind: None,
+            visited: Vec::new(),
+            stage: 0.0,
+            stage_kind: None,
         })
     }
 
@@ -327,6 +336,10 @@ impl OnlineLearner {
         self.end_demonstration();
         self.demonstration = Some(None);
         self.previous_kind = None;
+        self.visited.clear();
+        self.stage = 0.0;
+        self.stage_kind = None;
+        self.visited.resize(self.states.len(), false);
         if let Some(rest) = &mut self.rest {
             rest.begin();
         }
@@ -341,6 +354,10 @@ impl OnlineLearner {
         self.check_sample(sample)?;
         let assignment = self.assign(sample);
         let q = assignment.state;
+        if self.visited.len() < self.states.len() {
+            self.visited.resize(self.states.len(), false);
+        }
+        self.visited[q] = true;
         // A merge in `assign` has already moved the open run to its new index.
         let run = self.demonstration.flatten();
         // Step 2: the sequence statistics.
@@ -515,8 +532,9 @@ impl OnlineLearner {
             }
         };
         let progress = self.advance_progress(kind);
-        let p = progress.unwrap_or(0.0);
-        let best = self.nearest(x, Some(kind), progress);
+        let stage = self.advance_stage(kind);
+        let p = stage.or(progress).unwrap_or(0.0);
+        let best = self.nearest_acyclic(x, kind, progress.or(stage));
         if let Some((q, d2)) = best {
             if d2.sqrt() <= lambda {
                 self.update_state(q, x, p);
@@ -533,7 +551,7 @@ impl OnlineLearner {
         if self.states.len() >= self.params.max_states {
             // At the cap: the nearest state of the same kind, or of any kind.
             let (q, _) = best
-                .or_else(|| self.nearest(x, None, progress))
+                .or_else(|| self.nearest(x, None, progress, &[]))
                 .expect("a capped learner has states");
             self.update_state(q, x, p);
             let merged = self.merge_near(q);
@@ -577,6 +595,15 @@ impl OnlineLearner {
             {
                 continue;
             }
+            if rest.distinct_visits
+                && ((kind == StateKind::Rest && s.progress_mean != self.states[q].progress_mean)
+                    || (self.visited.get(q) == Some(&true) && self.visited.get(j) == Some(&true))
+                    || self.reaches(q, j)
+                    || self.reaches(j, q))
+            {
+                // Distinct visits: the merge would close a cycle.
+                continue;
+            }
             let mut d2 = (&s.mean - &self.states[q].mean).norm_squared();
             if kind == StateKind::Motion && rest.progress() {
                 let t = rest.progress_beta * (s.progress_mean - self.states[q].progress_mean);
@@ -594,6 +621,50 @@ impl OnlineLearner {
             self.merge_states(q, j)
                 .expect("a same-kind, unjoined pair merges"),
         )
+    }
+
+    /// [`nearest`](Self::nearest) of `kind`; with distinct visits, a state from
+    /// which the transitions lead back to the current run's state is passed
+    /// over (joining it would close a cycle), and the next nearest is taken.
+    fn nearest_acyclic(
+        &self,
+        x: &[f64],
+        kind: StateKind,
+        progress: Option<f64>,
+    ) -> Option<(usize, f64)> {
+        let distinct = self.params.rest.is_some_and(|r| r.distinct_visits);
+        let current = self.demonstration.flatten().map(|r| r.state);
+        let mut excluded = Vec::new();
+        loop {
+            let best = self.nearest(x, Some(kind), progress, &excluded);
+            match (best, current) {
+                (Some((q, _)), Some(c)) if distinct && q != c && self.reaches(q, c) => {
+                    excluded.push(q);
+                }
+                _ => return best,
+            }
+        }
+    }
+
+    /// Whether the transition counts lead from state `a` to state `b` (one or
+    /// more steps; `O(K²)`).
+    fn reaches(&self, a: usize, b: usize) -> bool {
+        let k = self.states.len();
+        let mut seen = vec![false; k];
+        let mut stack = vec![a];
+        seen[a] = true;
+        while let Some(i) = stack.pop() {
+            for (j, &c) in self.transition_counts[i].iter().enumerate() {
+                if c > 0 && !seen[j] {
+                    if j == b {
+                        return true;
+                    }
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        false
     }
 
     /// Merges states `a` and `b` into one, as if every sample of both had been
@@ -628,6 +699,10 @@ impl OnlineLearner {
             )));
         }
         let gone = self.states.remove(removed);
+        if self.visited.len() > removed {
+            let v = self.visited.remove(removed);
+            self.visited[kept] |= v;
+        }
         let s = &mut self.states[kept];
         let (na, nb) = (s.count as f64, gone.count as f64);
         let n = na + nb;
@@ -682,11 +757,22 @@ impl OnlineLearner {
         x: &[f64],
         kind: Option<StateKind>,
         progress: Option<f64>,
+        excluded: &[usize],
     ) -> Option<(usize, f64)> {
         let beta = self.params.rest.map_or(0.0, |r| r.progress_beta);
+        let distinct = kind.is_some() && self.params.rest.is_some_and(|r| r.distinct_visits);
+        let current = self.demonstration.flatten().map(|r| r.state);
         let mut best: Option<(usize, f64)> = None;
         for (i, s) in self.states.iter().enumerate() {
-            if kind.is_some_and(|k| k != s.kind) {
+            if kind.is_some_and(|k| k != s.kind) || excluded.contains(&i) {
+                continue;
+            }
+            if distinct && self.visited.get(i) == Some(&true) && current != Some(i) {
+                // Distinct visits: a state this demonstration has left.
+                continue;
+            }
+            if distinct && s.kind == StateKind::Rest && progress != Some(s.progress_mean) {
+                // Distinct visits: a rest of another stage.
                 continue;
             }
             let mut d2: f64 = s
@@ -725,6 +811,24 @@ impl OnlineLearner {
             self.progress = 0.0;
         }
         Some(self.progress)
+    }
+
+    /// Distinct visits ([`RestParams::distinct_visits`]): the stage of a rest
+    /// sample, the number of motions its demonstration has completed (a rest
+    /// state's `p̄` is its stage, exactly: every sample in it has the same);
+    /// `None` for other kinds or when it is off.
+    fn advance_stage(&mut self, kind: StateKind) -> Option<f64> {
+        if !self.params.rest.is_some_and(|r| r.distinct_visits) {
+            return None;
+        }
+        let previous = self.stage_kind.replace(kind);
+        if kind != StateKind::Rest {
+            return None;
+        }
+        if previous == Some(StateKind::Motion) {
+            self.stage += 1.0;
+        }
+        Some(self.stage)
     }
 
     /// `n = 1, μ = ξ, Σ = γI`, `p̄ = p`, and a new row and column of transition

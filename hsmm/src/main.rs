@@ -159,9 +159,14 @@ struct GenerationArgs {
     /// Seed of the random generator (ChaCha8) for stochastic sampling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Most likely sequence instead of a random one.
-    #[arg(long)]
+    /// The most likely state at each step (argmax of the duration-only forward
+    /// variable) instead of a random sequence; it may leave out short states.
+    #[arg(long, conflicts_with = "sequence")]
     deterministic: bool,
+    /// The most likely state sequence (path through the chain), each state held
+    /// for its expected duration: never leaves out a state of its path.
+    #[arg(long)]
+    sequence: bool,
     /// Only sequences that end in this terminal state.
     #[arg(long)]
     goal_state: Option<usize>,
@@ -204,6 +209,12 @@ struct RestArgs {
     /// and that no transition joins (needs --rest-lambda).
     #[arg(long, requires = "rest_lambda")]
     rest_merge: bool,
+    /// A sample never joins a state its demonstration has left, and states that
+    /// the transitions join are never merged: a task that comes back to where it
+    /// was (a valve turned once around, a stroke that crosses itself) keeps its
+    /// pause and its end apart, and its graph acyclic (needs --rest-lambda).
+    #[arg(long, requires = "rest_lambda")]
+    rest_distinct_visits: bool,
     /// Progress-aware assignment: motion samples are assigned on [q, B·p], p the
     /// time since the motion began, s (rad/s for joints; 0: off; needs
     /// --rest-lambda).
@@ -376,7 +387,8 @@ fn run(cli: Cli) -> Result<()> {
                             )?
                             .with_merge(rest.rest_merge)
                             .with_progress(rest.rest_progress_beta)?
-                            .with_window(rest.rest_window, rest.rest_noise_multiple)?,
+                            .with_window(rest.rest_window, rest.rest_noise_multiple)?
+                            .with_distinct_visits(rest.rest_distinct_visits)?,
                         );
                     }
                     let mut l = OnlineLearner::new(params, file.dimension_names, file.dt)
@@ -647,7 +659,9 @@ fn generate(
     args: &GenerationArgs,
 ) -> Result<Vec<usize>> {
     check_steps(steps)?;
-    Ok(if args.deterministic {
+    Ok(if args.sequence {
+        generator.most_likely_sequence(start, steps, args.goal_state)?
+    } else if args.deterministic {
         generator.deterministic(start, steps, args.goal_state)?
     } else {
         let mut rng = ChaCha8Rng::seed_from_u64(args.seed);

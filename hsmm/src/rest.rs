@@ -78,6 +78,26 @@
 //! Gaussians stay over `q`: the model consumers see is unchanged. A demonstration
 //! that passes a place late (or early) thus keeps to its own states rather than
 //! joining another goal's that lie near in `q` (README, "Compact models").
+//!
+//! **Loops** ([`RestParams::distinct_visits`], off unless chosen): a task that
+//! comes back to where it rested before — a valve turned once around ends where
+//! the turn began — would put its pause and its end in one rest state, so the
+//! model has a cycle, no terminal state, and generation to "the end" stops at
+//! once; and the loop's motion, passing where the approach passed, joins the
+//! approach's motion states and closes a cycle there too. With distinct visits
+//! a sample is never assigned to a state that its own demonstration visited and
+//! left (a stay continues as usual), and two states are never merged when the
+//! transitions lead from one to the other (a merge would close the same cycle).
+//! Also, as for progress in a motion, a rest sample's progress `p` is its
+//! **stage**, the number of motions its demonstration has completed, and it joins
+//! only rest states of its own stage (a rest state's `p̄` is its stage; needs
+//! progress-aware assignment, `β > 0`): the pause before the turn (stage 1) and
+//! the end after it (stage 2) lie at one pose but are different steps of the task,
+//! whichever demonstration comes first. So the loop's motion and its end get
+//! states of their own, after the pause: the task graph stays acyclic (a path
+//! that crosses itself, likewise). Memory: one flag per
+//! state for the demonstration under way (not saved: learning resumes between
+//! demonstrations).
 
 use serde::{Deserialize, Serialize};
 
@@ -142,6 +162,10 @@ pub struct RestParams {
     /// (absent from a file): never raised. Finite, not negative.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub noise_multiple: f64,
+    /// A sample never joins a state that its demonstration left earlier, and
+    /// two states of which one can reach the other are never merged (see the module documentation, "Loops"). Absent from a file: `false`.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub distinct_visits: bool,
 }
 
 /// The window the operator node and `hsmm learn --rest-window` default to, s.
@@ -174,6 +198,7 @@ impl RestParams {
             progress_beta: 0.0,
             window: 0.0,
             noise_multiple: 0.0,
+            distinct_visits: false,
         };
         params.check()?;
         Ok(params)
@@ -204,6 +229,14 @@ impl RestParams {
         Ok(self)
     }
 
+    /// With or without distinct visits ([`RestParams::distinct_visits`]);
+    /// checked: it needs progress-aware assignment (`β > 0`).
+    pub fn with_distinct_visits(mut self, distinct: bool) -> Result<Self, LearnError> {
+        self.distinct_visits = distinct;
+        self.check()?;
+        Ok(self)
+    }
+
     /// Whether progress-aware assignment is on (`β > 0`).
     pub fn progress(&self) -> bool {
         self.progress_beta > 0.0
@@ -226,6 +259,12 @@ impl RestParams {
             return Err(LearnError::BadParameter {
                 name: "rest.enter_speed (must be below rest.leave_speed)",
                 value: self.enter_speed,
+            });
+        }
+        if self.distinct_visits && !self.progress() {
+            return Err(LearnError::BadParameter {
+                name: "rest.progress_beta (rest.distinct_visits needs progress-aware assignment)",
+                value: self.progress_beta,
             });
         }
         for (name, value) in [

@@ -213,12 +213,15 @@ proptest! {
         steps in 60usize..150,
         beta in prop::sample::select(vec![0.0, 0.3, 1.0]),
         window in prop::sample::select(vec![0.0, 0.2]),
+        distinct in any::<bool>(),
     ) {
         let rest_params = || {
             rest_params()
                 .with_progress(beta)
                 .unwrap()
                 .with_window(window, 3.0)
+                .unwrap()
+                .with_distinct_visits(distinct && beta > 0.0)
                 .unwrap()
         };
         let demos: Vec<_> = goals

@@ -44,7 +44,9 @@ def learners():
     new = operator_defaults()
     i = new.index("--rest-window")
     old = new[:i] + ["--rest-window", "0"] + new[i + 2:]
-    return {"defaults (window 0.2 s)": new, "one-step speed (window 0)": old}
+    distinct = new + ([] if "--rest-distinct-visits" in new else ["--rest-distinct-visits"])
+    return {"defaults (window 0.2 s)": new, "defaults + distinct visits": distinct,
+            "one-step speed (window 0)": old}
 
 
 class Observed:

@@ -12,8 +12,8 @@ A demonstration:
 * reaches the handle in 1.8-2.6 s along a straight joint-space line timed by
   minimum jerk (end spread N(0, 2 mm) per axis, at most 5 mm);
 * pauses on the handle 0.3-0.6 s;
-* turns the valve once: the forearm and wrist (e1, w0, w1) go once around a
-  loop of 0.08 rad amplitude (spread N(1, 0.05)), `q = q_h + A((cos φ − 1)u +
+* turns the valve once: the wrist (w0, w1) goes once around a loop of
+  0.25 rad amplitude (spread N(1, 0.05)), `q = q_h + A((cos φ − 1)u +
   sin φ·v)`, `φ` from 0 to ±2π by minimum jerk in 2.0-3.0 s — so the arm comes
   back exactly to the pose it started the turn from (the gripper tip runs a
   closed loop of about 20-30 cm);
@@ -39,10 +39,10 @@ GOALS = {
 }
 DIRECTION = {"V1": 1.0, "V2": -1.0}
 START = np.array([0.3, -0.4, -0.3, 1.2, 0.2, 1.0, 0.0])
-# The loop's plane in joint space: e1, w0, w1 (indices 3, 4, 5).
-U = np.array([0, 0, 0, 0.6, 0.0, 0.8, 0])
-V = np.array([0, 0, 0, 0.0, 1.0, 0.0, 0])
-AMPLITUDE = 0.08
+# The loop's plane in joint space: w0, w1 (indices 4, 5).
+U = np.array([0, 0, 0, 0, 0.0, 1.0, 0])
+V = np.array([0, 0, 0, 0, 1.0, 0.0, 0])
+AMPLITUDE = 0.25
 
 
 @dataclass
