@@ -37,6 +37,11 @@ operator_node:
       # before (a file of before is refused at this default; use fresh). docs/sensors.md.
       window: 0.2
       noise_multiple: 3.0
+      # Loops (a valve turned once around ends where the turn began): a sample never
+      # rejoins a state its demonstration left, a rest joins only rests of its stage
+      # (motions completed before it), no assignment or merge closes a cycle. Needs
+      # progress_beta > 0. docs/sensors.md.
+      distinct_visits: false
       # Merge two states of one kind whose means come within their threshold
       # (lambda, rest.lambda) and that no transition joins; exact (as if their
       # samples had gone to one state). README: "Compact models".

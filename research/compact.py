@@ -82,6 +82,8 @@ def operator_defaults():
             args.append("--rest-merge")
         if float(rest.get("progress_beta", "0")) > 0:
             args += ["--rest-progress-beta", str(rest["progress_beta"])]
+        if rest.get("distinct_visits") == "true":
+            args.append("--rest-distinct-visits")
         args += ["--rest-window", str(rest.get("window", "0")),
                  "--rest-noise-multiple", str(rest.get("noise_multiple", "0"))]
     return args

@@ -32,16 +32,33 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Learn a model from a demonstrations file, online, sample by sample.
+    ///
+    /// Choosing the parameters: with no --lambda and --gamma both are `auto`,
+    /// taken from the data's scale (λ = 0.2 × the median distance a
+    /// demonstration goes from its first sample, γ = (λ/4)²), so that the same
+    /// command gives the same model in radians, metres or cm (scaled). A smaller
+    /// λ gives more, finer states; keep λ below the distance between poses that
+    /// must stay apart. Without --rest-lambda this is Algorithm 1 exactly.
+    /// Rest-aware learning (--rest-lambda auto or a number) gives end states at
+    /// the poses the arm rested in; with `auto` its thresholds are relative to λ
+    /// as well. The speed is measured over --rest-window seconds and its
+    /// thresholds rise with the sensor noise measured online (docs/sensors.md).
+    /// The resolved values are written into the model file.
     Learn {
         /// `{"dt": 0.01, "dimension_names": [...], "demonstrations": [[[D numbers], ...], ...]}`
         #[arg(long)]
         demos: PathBuf,
-        /// DP-means distance threshold λ (Euclidean, units of the samples).
-        #[arg(long, allow_negative_numbers = true)]
-        lambda: f64,
-        /// Covariance regulariser γ.
-        #[arg(long, allow_negative_numbers = true)]
-        gamma: f64,
+        /// DP-means distance threshold λ (Euclidean, units of the samples), or
+        /// `auto` (the default): 0.2 × the data's scale `s`, the median over the
+        /// demonstrations of how far each goes from its first sample (the same
+        /// in any units: radians, metres, cm). λ sets how coarse the states are:
+        /// about one state per λ of path (letters of 2 cm: 8–10 states). Set it
+        /// below the distance between poses that must stay apart (goals).
+        #[arg(long, default_value = "auto")]
+        lambda: Scalar,
+        /// Covariance regulariser γ (units²), or `auto` (the default): (λ/4)².
+        #[arg(long, default_value = "auto")]
+        gamma: Scalar,
         /// Resume learning from this model instead of starting from scratch.
         #[arg(long)]
         resume: Option<PathBuf>,
@@ -182,15 +199,20 @@ struct GenerationArgs {
 /// `--rest-lambda` is given, so that `learn` is Algorithm 1 exactly by default.
 #[derive(Args)]
 struct RestArgs {
-    /// Turn the extension on: distance threshold among rest states.
+    /// Turn the extension on: distance threshold among rest states, or `auto`:
+    /// 0.7 λ, and then the speeds and β not given are relative to λ too
+    /// (enter 0.15 λ/s, leave 0.3 λ/s, β 1.5 λ/s: at the node's λ = 0.2 rad its
+    /// defaults). Numbers: the speeds default to 0.03 and 0.06.
+    #[arg(long)]
+    rest_lambda: Option<Scalar>,
+    /// Speed below which the arm comes to rest (units/s; default 0.03, or
+    /// 0.15 λ/s with --rest-lambda auto).
     #[arg(long, allow_negative_numbers = true)]
-    rest_lambda: Option<f64>,
-    /// Filtered speed below which the arm comes to rest (units/s).
-    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
-    rest_enter_speed: f64,
-    /// Filtered speed above which the arm leaves rest (units/s).
-    #[arg(long, default_value_t = 0.06, allow_negative_numbers = true)]
-    rest_leave_speed: f64,
+    rest_enter_speed: Option<f64>,
+    /// Speed above which the arm leaves rest (units/s; default 0.06, or 0.3 λ/s
+    /// with --rest-lambda auto).
+    #[arg(long, allow_negative_numbers = true)]
+    rest_leave_speed: Option<f64>,
     /// Time constant of the speed filter, s (only with --rest-window 0).
     #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     rest_time_constant: f64,
@@ -216,15 +238,10 @@ struct RestArgs {
     #[arg(long, requires = "rest_lambda")]
     rest_distinct_visits: bool,
     /// Progress-aware assignment: motion samples are assigned on [q, B·p], p the
-    /// time since the motion began, s (rad/s for joints; 0: off; needs
-    /// --rest-lambda).
-    #[arg(
-        long,
-        default_value_t = 0.0,
-        allow_negative_numbers = true,
-        requires = "rest_lambda"
-    )]
-    rest_progress_beta: f64,
+    /// time since the motion began, s (rad/s for joints; 0: off, the default,
+    /// or 1.5 λ/s with --rest-lambda auto; needs --rest-lambda).
+    #[arg(long, allow_negative_numbers = true, requires = "rest_lambda")]
+    rest_progress_beta: Option<f64>,
 }
 
 #[derive(Args)]
@@ -274,6 +291,61 @@ struct Demonstrations {
     dt: f64,
     dimension_names: Vec<String>,
     demonstrations: Vec<Vec<Vec<f64>>>,
+}
+
+/// A number, or `auto` (chosen from the data's scale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scalar {
+    Auto,
+    Value(f64),
+}
+
+impl std::str::FromStr for Scalar {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "auto" {
+            return Ok(Scalar::Auto);
+        }
+        s.parse::<f64>()
+            .map(Scalar::Value)
+            .map_err(|_| format!("{s:?} is neither a number nor auto"))
+    }
+}
+
+/// `λ = 0.2·s` of `auto`: `s` the median over the demonstrations of
+/// `max_t ‖ξ_t − ξ_0‖` (how far each goes; noise moves it by a few σ only).
+const AUTO_LAMBDA: f64 = 0.2;
+
+/// The data's scale `s`: the median extent of the non-empty demonstrations.
+fn data_scale(file: &Demonstrations) -> Option<f64> {
+    let mut extents: Vec<f64> = file
+        .demonstrations
+        .iter()
+        .filter(|d| !d.is_empty())
+        .map(|d| {
+            d.iter()
+                .map(|x| {
+                    x.iter()
+                        .zip(&d[0])
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    if extents.is_empty() {
+        return None;
+    }
+    extents.sort_by(f64::total_cmp);
+    let n = extents.len();
+    let median = if n % 2 == 1 {
+        extents[n / 2]
+    } else {
+        0.5 * (extents[n / 2 - 1] + extents[n / 2])
+    };
+    (median.is_finite() && median > 0.0).then_some(median)
 }
 
 #[derive(Deserialize)]
@@ -376,17 +448,40 @@ fn run(cli: Cli) -> Result<()> {
                         .with_context(|| format!("resuming from {}", path.display()))?
                 }
                 None => {
+                    let scale = || {
+                        data_scale(&file).with_context(|| {
+                            format!(
+                                "{}: no motion to take a scale from for `auto`; give --lambda and --gamma",
+                                demos.display()
+                            )
+                        })
+                    };
+                    let lambda = match lambda {
+                        Scalar::Value(v) => v,
+                        Scalar::Auto => AUTO_LAMBDA * scale()?,
+                    };
+                    let gamma = match gamma {
+                        Scalar::Value(v) => v,
+                        Scalar::Auto => (lambda / 4.0).powi(2),
+                    };
                     let mut params = LearnerParams::new(lambda, gamma)?;
                     if let Some(rest_lambda) = rest.rest_lambda {
+                        let auto = rest_lambda == Scalar::Auto;
+                        let relative = |given: Option<f64>, absolute: f64, per_lambda: f64| {
+                            given.unwrap_or(if auto { per_lambda * lambda } else { absolute })
+                        };
                         params = params.with_rest(
                             RestParams::new(
-                                rest_lambda,
-                                rest.rest_enter_speed,
-                                rest.rest_leave_speed,
+                                match rest_lambda {
+                                    Scalar::Value(v) => v,
+                                    Scalar::Auto => 0.7 * lambda,
+                                },
+                                relative(rest.rest_enter_speed, 0.03, 0.15),
+                                relative(rest.rest_leave_speed, 0.06, 0.3),
                                 rest.rest_time_constant,
                             )?
                             .with_merge(rest.rest_merge)
-                            .with_progress(rest.rest_progress_beta)?
+                            .with_progress(relative(rest.rest_progress_beta, 0.0, 1.5))?
                             .with_window(rest.rest_window, rest.rest_noise_multiple)?
                             .with_distinct_visits(rest.rest_distinct_visits)?,
                         );

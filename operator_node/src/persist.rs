@@ -99,9 +99,9 @@ pub fn check_compatible(model: &Model, settings: &Settings) -> Result<(), String
             match r {
             None => "off".to_string(),
             Some(r) => format!(
-                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}, merge {}, progress_beta {}, window {}, noise_multiple {}",
+                "lambda {}, enter_speed {}, leave_speed {}, time_constant {}, merge {}, progress_beta {}, window {}, noise_multiple {}, distinct_visits {}",
                 r.lambda, r.enter_speed, r.leave_speed, r.time_constant, r.merge, r.progress_beta,
-                r.window, r.noise_multiple
+                r.window, r.noise_multiple, r.distinct_visits
             ),
         }
         };

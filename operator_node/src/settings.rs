@@ -51,6 +51,11 @@ pub struct Config {
     /// least `k` times the speed the measured noise alone shows (0: never raised).
     #[serde(rename = "rest.noise_multiple")]
     pub rest_noise_multiple: f64,
+    /// A sample never rejoins a state its demonstration left, a rest joins only
+    /// rests of its stage, no assignment or merge closes a cycle
+    /// (`hsmm::RestParams::distinct_visits`; needs `rest.progress_beta` > 0).
+    #[serde(rename = "rest.distinct_visits")]
+    pub rest_distinct_visits: bool,
     /// Merge two states of one kind whose means come within their threshold and
     /// that no transition joins (`hsmm::RestParams::merge`).
     #[serde(rename = "rest.merge")]
@@ -156,6 +161,7 @@ impl Default for Config {
             rest_time_constant: 0.05,
             rest_window: hsmm::rest::DEFAULT_WINDOW,
             rest_noise_multiple: hsmm::rest::DEFAULT_NOISE_MULTIPLE,
+            rest_distinct_visits: false,
             rest_merge: true,
             rest_progress_beta: 0.3,
             max_states: 512,
@@ -572,6 +578,13 @@ impl Config {
                     _ => ("rest.window", self.rest_window),
                 };
                 bad(key, format!("{value} is not a finite number >= 0 (0: off)"))
+            })?
+            .with_distinct_visits(self.rest_distinct_visits)
+            .map_err(|_| {
+                bad(
+                    "rest.distinct_visits",
+                    "needs progress-aware assignment (rest.progress_beta > 0)".to_string(),
+                )
             })?;
         Ok(learner.with_rest(rest))
     }
@@ -627,6 +640,10 @@ mod tests {
             ("rest.progress_beta", |c| c.rest_progress_beta = f64::NAN),
             ("rest.time_constant", |c| c.rest_time_constant = f64::NAN),
             ("rest.window", |c| c.rest_window = -0.2),
+            ("rest.distinct_visits", |c| {
+                c.rest_distinct_visits = true;
+                c.rest_progress_beta = 0.0
+            }),
             ("rest.noise_multiple", |c| {
                 c.rest_noise_multiple = f64::INFINITY
             }),

@@ -74,10 +74,21 @@ def observe(demos, case, rng):
     return out
 
 
+_CLEAN = {}
+
+
+def clean(gen, seed, per_goal, dt):
+    """The generator's demonstrations (deterministic: made once per argument set)."""
+    key = (gen.__name__, seed, per_goal, dt)
+    if key not in _CLEAN:
+        _CLEAN[key] = gen.generate(seed, per_receptacle=per_goal, dt=dt)
+    return _CLEAN[key]
+
+
 def measure(hsmm, gen, per_goal, seed, case, config, work, reproduce=True):
     rng = np.random.default_rng(10_000 + seed)
     dt = case["dt"]
-    demos = observe(gen.generate(seed, per_receptacle=per_goal, dt=dt), case, rng)
+    demos = observe(clean(gen, seed, per_goal, dt), case, rng)
     model, info, model_path = learn(hsmm, demos, config, work)
     goals = sorted({d.receptacle for d in demos})
     means = np.array(model["means"])
@@ -86,7 +97,7 @@ def measure(hsmm, gen, per_goal, seed, case, config, work, reproduce=True):
     goals_ok = (all(len(set(v)) == 1 for v in ends.values())
                 and len({v[0] for v in ends.values()}) == len(goals))
     end_err, repro_err = {}, {}
-    fresh = observe(gen.generate(seed + 1000, per_receptacle=1, dt=dt), case, rng)
+    fresh = observe(clean(gen, seed + 1000, 1, dt), case, rng)
     for g in goals:
         truth = np.mean([kin.fk(d.clean[-1], "left") for d in demos if d.receptacle == g],
                         axis=0)
