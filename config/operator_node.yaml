@@ -35,7 +35,7 @@ operator_node:
       # joint noise alone shows (the noise floor is measured online and saved in
       # the model file). window: 0 is the filtered one-step speed of models learned
       # before (a file of before is refused at this default; use fresh). docs/sensors.md.
-      window: 0.2
+      window: 0.3
       noise_multiple: 3.0
       # Loops (a valve turned once around ends where the turn began): a sample never
       # rejoins a state its demonstration left, a rest joins only rests of its stage
@@ -106,7 +106,7 @@ operator_node:
       # difference of two grid samples, which 0.2 mrad of joint noise lifts to
       # 0.04 rad/s), and both speeds rise so that stop_speed stays at least
       # noise_multiple times the speed the measured joint noise alone shows.
-      window: 0.2
+      window: 0.3
       noise_multiple: 3.0
     # A JointTrajectory with the same stamp and content as one taken within this many
     # seconds is a repeat (ros2 topic pub -t 3) and is ignored.

@@ -169,7 +169,7 @@ pub struct RestParams {
 }
 
 /// The window the operator node and `hsmm learn --rest-window` default to, s.
-pub const DEFAULT_WINDOW: f64 = 0.2;
+pub const DEFAULT_WINDOW: f64 = 0.3;
 /// The noise multiple `k` they default to.
 pub const DEFAULT_NOISE_MULTIPLE: f64 = 3.0;
 

@@ -46,7 +46,11 @@ fn demos(c: f64) -> Value {
         let steps = rng.random_range(150..200);
         for k in 1..=steps {
             let s = min_jerk(k as f64 / steps as f64);
-            let (a, b) = if s < 0.5 { ([0.0, 0.0], bend) } else { (bend, goal) };
+            let (a, b) = if s < 0.5 {
+                ([0.0, 0.0], bend)
+            } else {
+                (bend, goal)
+            };
             let u = if s < 0.5 { 2.0 * s } else { 2.0 * s - 1.0 };
             d.push([a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])]);
         }
@@ -119,7 +123,10 @@ fn auto_scales_with_the_data() {
             let other = learn(c, extra);
             if tolerance > 0.0 {
                 // To rounding: the same states and graph.
-                assert_eq!(one["priors"].as_array().unwrap().len(), other["priors"].as_array().unwrap().len());
+                assert_eq!(
+                    one["priors"].as_array().unwrap().len(),
+                    other["priors"].as_array().unwrap().len()
+                );
                 assert_eq!(one["transition_counts"], other["transition_counts"]);
             }
             scaled(&one, &other, c, "", tolerance);

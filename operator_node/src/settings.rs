@@ -626,7 +626,7 @@ mod tests {
             ),
             (10, 50, 100, 30)
         );
-        assert_eq!((seg.window_steps, seg.noise_multiple), (20, 3.0));
+        assert_eq!((seg.window_steps, seg.noise_multiple), (30, 3.0));
         assert_eq!(s.seed, None);
         assert_eq!(s.joints.len(), 7);
     }

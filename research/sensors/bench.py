@@ -45,7 +45,7 @@ def learners():
     i = new.index("--rest-window")
     old = new[:i] + ["--rest-window", "0"] + new[i + 2:]
     distinct = new + ([] if "--rest-distinct-visits" in new else ["--rest-distinct-visits"])
-    return {"defaults (window 0.2 s)": new, "defaults + distinct visits": distinct,
+    return {"defaults (window 0.3 s)": new, "defaults + distinct visits": distinct,
             "one-step speed (window 0)": old}
 
 
