@@ -93,13 +93,13 @@ fn has_cycle(m: &Model) -> bool {
         let mut seen = vec![false; k];
         let mut stack = vec![s];
         while let Some(i) = stack.pop() {
-            for j in 0..k {
+            for (j, seen_j) in seen.iter_mut().enumerate() {
                 if m.transitions[(i, j)] > 0.0 {
                     if j == s {
                         return true;
                     }
-                    if !seen[j] {
-                        seen[j] = true;
+                    if !*seen_j {
+                        *seen_j = true;
                         stack.push(j);
                     }
                 }
