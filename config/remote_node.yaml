@@ -18,6 +18,25 @@ remote_node:
     control_rate: 100.0
     command_mode: position
 
+    # The arm's command interface: baxter (baxter_core_msgs/JointCommand on
+    # topics.joint_command) | forward_position (a ros2_control
+    # forward_command_controller: std_msgs/Float64MultiArray on
+    # /<controller>/commands) | joint_trajectory (a joint_trajectory_controller:
+    # trajectory_msgs/JointTrajectory on /<controller>/joint_trajectory, one point
+    # trajectory_time_from_start s ahead). The ros2_control ones need
+    # command_mode: position and topics.joint_command set to the controller's
+    # topic; joint states then usually come from joint_state_broadcaster
+    # (topics.joint_states: /joint_states).
+    # joint_names: the robot's names of the arm's 7 joints in the model's order
+    # (s0 s1 e0 e1 w0 w1 w2), picked by name from the joint states (any order,
+    # other joints ignored) and commanded; [] = Baxter's <arm>_s0 ... <arm>_w2.
+    # controller_joints: the controller's `joints` parameter (the order of its
+    # command values), each of joint_names once; [] = joint_names' order.
+    command_interface: baxter
+    joint_names: []
+    controller_joints: []
+    trajectory_time_from_start: 0.02
+
     # Link: seconds without a heartbeat (node's monotonic clock) before the link
     # counts as lost; after a loss, seconds of steady heartbeat before teleop
     # resumes; on resume during an autonomous motion: teleop (switch back) or

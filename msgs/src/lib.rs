@@ -51,6 +51,8 @@ pub use hsmm_msgs::{HsmmModel, RemoteStatus};
 pub use link_check::{check_stamp, HeartbeatFrame, Intent, StampError};
 pub use message::RosMessage;
 pub use sensor_msgs::JointState;
-pub use std_msgs::{Bool, Header, Int32, StdString};
+pub use std_msgs::{
+    Bool, Float64MultiArray, Header, Int32, MultiArrayDimension, MultiArrayLayout, StdString,
+};
 pub use trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
 pub use wire::{from_cdr, to_cdr, WireError};

@@ -1,4 +1,4 @@
-//! `std_msgs`: `Header`, `Bool`, `Int32`, `String` (ROS 2 definitions, `std_msgs/msg/*.msg`).
+//! `std_msgs`: `Header`, `Bool`, `Int32`, `String`, `Float64MultiArray` (ROS 2 definitions, `std_msgs/msg/*.msg`).
 
 use serde::{Deserialize, Serialize};
 
@@ -43,3 +43,53 @@ pub struct Int32 {
     pub data: i32,
 }
 ros_message!(Int32, "std_msgs", "Int32");
+
+/// `std_msgs/MultiArrayDimension`:
+/// ```text
+/// string label
+/// uint32 size
+/// uint32 stride
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MultiArrayDimension {
+    /// Name of the dimension.
+    pub label: String,
+    /// Its size, in elements.
+    pub size: u32,
+    /// Its stride, in elements.
+    pub stride: u32,
+}
+ros_message!(MultiArrayDimension, "std_msgs", "MultiArrayDimension");
+
+/// `std_msgs/MultiArrayLayout`:
+/// ```text
+/// MultiArrayDimension[] dim
+/// uint32 data_offset
+/// ```
+/// ros2_control's forward command controllers ignore it (they read `data` only);
+/// an empty one is what `ros2 topic pub` sends.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MultiArrayLayout {
+    /// The dimensions, outermost first.
+    pub dim: Vec<MultiArrayDimension>,
+    /// Elements of padding before the data.
+    pub data_offset: u32,
+}
+ros_message!(MultiArrayLayout, "std_msgs", "MultiArrayLayout");
+
+/// `std_msgs/Float64MultiArray`:
+/// ```text
+/// MultiArrayLayout layout
+/// float64[] data
+/// ```
+/// The command of a ros2_control `forward_command_controller`
+/// (`position_controllers/JointGroupPositionController`): one value per joint
+/// of the controller's `joints` parameter, in that order.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Float64MultiArray {
+    /// The layout (empty for a flat array).
+    pub layout: MultiArrayLayout,
+    /// The values.
+    pub data: Vec<f64>,
+}
+ros_message!(Float64MultiArray, "std_msgs", "Float64MultiArray");

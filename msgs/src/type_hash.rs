@@ -56,6 +56,18 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("std_msgs/msg/Int32", "int32 data"),
     ("std_msgs/msg/String", "string data"),
     (
+        "std_msgs/msg/Float64MultiArray",
+        "MultiArrayLayout layout\nfloat64[] data",
+    ),
+    (
+        "std_msgs/msg/MultiArrayLayout",
+        "MultiArrayDimension[] dim\nuint32 data_offset",
+    ),
+    (
+        "std_msgs/msg/MultiArrayDimension",
+        "string label\nuint32 size\nuint32 stride",
+    ),
+    (
         "sensor_msgs/msg/JointState",
         "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n\
          float64[] effort",
@@ -497,6 +509,16 @@ mod tests {
                 "trajectory_msgs/msg/JointTrajectory",
                 "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e",
             ),
+            // ros2_control's forward command controllers; a nested type of the
+            // same package.
+            (
+                "std_msgs/msg/Float64MultiArray",
+                "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f",
+            ),
+            (
+                "std_msgs/msg/MultiArrayLayout",
+                "RIHS01_4c66e6f78e740ac103a94cf63259f968e48c617e7699e829b63c21a5cb50dac6",
+            ),
             // An empty request: rosidl's placeholder member.
             (
                 "std_srvs/srv/Trigger_Request",
@@ -595,6 +617,9 @@ mod tests {
             Bool::ros_name(),
             Int32::ros_name(),
             StdString::ros_name(),
+            Float64MultiArray::ros_name(),
+            MultiArrayLayout::ros_name(),
+            MultiArrayDimension::ros_name(),
             JointState::ros_name(),
             JointTrajectory::ros_name(),
             JointTrajectoryPoint::ros_name(),

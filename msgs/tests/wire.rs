@@ -6,7 +6,7 @@ mod common;
 
 use msgs::wire::CDR_LE_HEADER;
 use msgs::{
-    from_cdr, to_cdr, Bool, Duration, Header, HsmmModel, Int32, JointCommand, JointState,
+    from_cdr, to_cdr, Bool, Duration, Float64MultiArray, Header, HsmmModel, Int32, JointCommand, JointState,
     JointTrajectory, JointTrajectoryPoint, RemoteStatus, RosMessage, Time, WireError,
 };
 use proptest::prelude::*;
@@ -30,6 +30,10 @@ fn dds_type_names() {
         (Header::dds_type_name(), "std_msgs::msg::dds_::Header_"),
         (Bool::dds_type_name(), "std_msgs::msg::dds_::Bool_"),
         (Int32::dds_type_name(), "std_msgs::msg::dds_::Int32_"),
+        (
+            Float64MultiArray::dds_type_name(),
+            "std_msgs::msg::dds_::Float64MultiArray_",
+        ),
         (
             JointTrajectory::dds_type_name(),
             "trajectory_msgs::msg::dds_::JointTrajectory_",
@@ -102,6 +106,25 @@ fn layouts_by_hand() {
     ]
     .concat();
     assert_eq!(body_hex(&js), expected);
+    // Float64MultiArray (a forward command controller's command): the layout's
+    // empty dim sequence and data_offset, the data count at 8, its doubles
+    // aligned to 8 (offset 16).
+    let f = Float64MultiArray {
+        data: vec![1.0, -2.0],
+        ..Default::default()
+    };
+    assert_eq!(
+        body_hex(&f),
+        [
+            "00000000",
+            "00000000",
+            "02000000",
+            "00000000",
+            "000000000000f03f",
+            "00000000000000c0",
+        ]
+        .concat()
+    );
     // RemoteStatus: uint8 mode right after the stamp, then the string count at 12.
     let rs = RemoteStatus {
         mode: RemoteStatus::MODE_HOLD,

@@ -12,6 +12,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::interface::{CommandInterface, JointOrder};
 use crate::limits::Limits;
 use crate::time::{secs_to_nanos, Nanos};
 
@@ -77,6 +78,21 @@ pub struct RemoteParams {
     pub control_rate: f64,
     /// `position` or `velocity`.
     pub command_mode: CommandMode,
+    /// `baxter` (`baxter_core_msgs/JointCommand`), `forward_position`
+    /// (ros2_control `forward_command_controller`, `std_msgs/Float64MultiArray`)
+    /// or `joint_trajectory` (ros2_control `joint_trajectory_controller`,
+    /// `trajectory_msgs/JointTrajectory`).
+    pub command_interface: CommandInterface,
+    /// The robot's names of the arm's 7 joints, in the model's order (Baxter's
+    /// `s0 s1 e0 e1 w0 w1 w2`): picked by name from the joint states and
+    /// commanded. Empty: Baxter's `<arm>_s0 … <arm>_w2`.
+    pub joint_names: Vec<String>,
+    /// ros2_control only: the controller's `joints` parameter, the order of its
+    /// command values (each of `joint_names` once). Empty: `joint_names`' order.
+    pub controller_joints: Vec<String>,
+    /// `joint_trajectory` only: seconds after receipt at which the controller is
+    /// to reach each command's point.
+    pub trajectory_time_from_start: f64,
     /// Seconds without a heartbeat after which the link counts as lost.
     pub heartbeat_timeout: f64,
     /// `teleop` or `finish`.
@@ -201,6 +217,10 @@ impl Default for RemoteParams {
             map_offset: Vec::new(),
             control_rate: 100.0,
             command_mode: CommandMode::Position,
+            command_interface: CommandInterface::Baxter,
+            joint_names: Vec::new(),
+            controller_joints: Vec::new(),
+            trajectory_time_from_start: 0.02,
             heartbeat_timeout: 0.5,
             resume_policy: ResumePolicy::Teleop,
             resume_delay: 0.5,
@@ -300,9 +320,15 @@ fn non_negative(key: &'static str, value: f64) -> Result<f64, ConfigError> {
 pub struct Settings {
     /// The teleoperated arm.
     pub arm: Arm,
-    /// Its joint names, `s0 … w2`: the joints picked from `/robot/joint_states`
-    /// and commanded.
+    /// The robot's names of its joints, in the order `s0 … w2`: the joints
+    /// picked from the joint states and commanded (`joint_names`, or Baxter's).
     pub joint_names: Vec<String>,
+    /// The command message the arm takes.
+    pub command_interface: CommandInterface,
+    /// The controller's joint order (ros2_control; the arm's order for Baxter).
+    pub controller_order: JointOrder,
+    /// `joint_trajectory`: the point's `time_from_start`, ns.
+    pub trajectory_time_from_start: Nanos,
     /// The operator arm's joint names: a model's dimensions and a teleop
     /// command's joints must be these.
     pub operator_joint_names: Vec<String>,
@@ -515,9 +541,21 @@ impl RemoteParams {
                 return Err(bad(key, "empty topic name"));
             }
         }
+        let (joint_names, controller_order) = self.joints(arm)?;
+        let trajectory_time_from_start =
+            positive("trajectory_time_from_start", self.trajectory_time_from_start)?;
+        if trajectory_time_from_start > 10.0 {
+            return Err(bad(
+                "trajectory_time_from_start",
+                format!("{trajectory_time_from_start} s: use at most 10"),
+            ));
+        }
         Ok(Settings {
             arm,
-            joint_names: arm.joint_name_strings(),
+            joint_names,
+            command_interface: self.command_interface,
+            controller_order,
+            trajectory_time_from_start: secs_to_nanos(trajectory_time_from_start),
             operator_joint_names: operator_arm.joint_name_strings(),
             map,
             period,
@@ -559,6 +597,72 @@ impl RemoteParams {
             settle_position: positive("settle_position", self.settle_position)?,
             settle_timeout: secs_to_nanos(positive("settle_timeout", self.settle_timeout)?),
         })
+    }
+
+    /// The robot's joint names (model order) and the controller's order, and the
+    /// interface's other demands: position commands, a controller's topic.
+    fn joints(&self, arm: Arm) -> Result<(Vec<String>, JointOrder), ConfigError> {
+        let names = if self.joint_names.is_empty() {
+            arm.joint_name_strings()
+        } else {
+            if self.joint_names.len() != JOINT_COUNT {
+                return Err(bad(
+                    "joint_names",
+                    format!(
+                        "{} names: give 7, the robot's names of the joints s0 s1 e0 e1 w0 w1 w2 \
+                         in that order (or none for Baxter's)",
+                        self.joint_names.len()
+                    ),
+                ));
+            }
+            for (i, name) in self.joint_names.iter().enumerate() {
+                if name.trim().is_empty() || name.chars().any(char::is_control) {
+                    return Err(bad("joint_names", format!("name {i} is empty or holds control characters")));
+                }
+                if self.joint_names[..i].contains(name) {
+                    return Err(bad("joint_names", format!("{name} is listed twice")));
+                }
+            }
+            self.joint_names.clone()
+        };
+        let interface = self.command_interface;
+        if interface == CommandInterface::Baxter {
+            if !self.controller_joints.is_empty() {
+                return Err(bad(
+                    "controller_joints",
+                    "only used with command_interface forward_position or joint_trajectory \
+                     (a JointCommand names its joints); leave it empty",
+                ));
+            }
+            return Ok((names.clone(), JointOrder::same(&names)));
+        }
+        if self.command_mode != CommandMode::Position {
+            return Err(bad(
+                "command_mode",
+                format!(
+                    "velocity: command_interface {} sends positions; use position",
+                    interface.name()
+                ),
+            ));
+        }
+        if self.joint_command_topic.starts_with("/robot/limb/") {
+            return Err(bad(
+                "topics.joint_command",
+                format!(
+                    "{} is Baxter's; a {} controller listens on its own topic, e.g. {}",
+                    self.joint_command_topic,
+                    interface.name(),
+                    interface.example_topic()
+                ),
+            ));
+        }
+        let order = if self.controller_joints.is_empty() {
+            JointOrder::same(&names)
+        } else {
+            JointOrder::new(&names, &self.controller_joints)
+                .map_err(|e| bad("controller_joints", e.to_string()))?
+        };
+        Ok((names, order))
     }
 
     fn linear_map(&self, arm: Arm, operator_arm: Arm) -> Result<LinearMap, ConfigError> {
@@ -634,6 +738,43 @@ mod tests {
             vec![-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0]
         );
         assert_eq!(s.goal, None);
+        assert_eq!(s.command_interface, CommandInterface::Baxter);
+        assert_eq!(s.controller_order.names(), &s.joint_names[..]);
+    }
+
+    // A ros2_control arm: its own joint names (the model's order) and a
+    // controller that lists them in another order.
+    #[test]
+    fn ros2_control_arm() {
+        let joints: Vec<String> = (1..=7).map(|i| format!("joint{i}")).collect();
+        let mut controller = joints.clone();
+        controller.reverse();
+        let p = RemoteParams {
+            command_interface: CommandInterface::ForwardPosition,
+            joint_names: joints.clone(),
+            controller_joints: controller.clone(),
+            joint_command_topic: "/forward_position_controller/commands".into(),
+            ..Default::default()
+        };
+        let s = p.validate().unwrap();
+        assert_eq!(s.joint_names, joints);
+        assert_eq!(s.controller_order.names(), &controller[..]);
+        let values: Vec<f64> = (0..7).map(f64::from).collect();
+        assert_eq!(
+            s.controller_order.apply(&values),
+            vec![6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 0.0]
+        );
+        let e = RemoteParams {
+            controller_joints: vec!["joint1".into(), "wrist".into()],
+            ..p
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "parameter controller_joints: joint wrist is not among the arm's joints \
+             (joint1, joint2, joint3, joint4, joint5, joint6, joint7)"
+        );
     }
 
     #[test]
@@ -684,6 +825,35 @@ mod tests {
             (
                 "operator_session",
                 Box::new(|p| p.operator_session = "a;b".into()),
+            ),
+            ("joint_names", Box::new(|p| p.joint_names = vec!["j".into(); 6])),
+            ("joint_names", Box::new(|p| p.joint_names = vec!["j".into(); 7])),
+            (
+                "controller_joints",
+                Box::new(|p| p.controller_joints = vec!["right_s0".into()]),
+            ),
+            (
+                "topics.joint_command",
+                Box::new(|p| p.command_interface = CommandInterface::ForwardPosition),
+            ),
+            (
+                "command_mode",
+                Box::new(|p| {
+                    p.command_interface = CommandInterface::JointTrajectory;
+                    p.command_mode = CommandMode::Velocity;
+                }),
+            ),
+            (
+                "controller_joints",
+                Box::new(|p| {
+                    p.command_interface = CommandInterface::ForwardPosition;
+                    p.joint_command_topic = "/c/commands".into();
+                    p.controller_joints = vec!["right_s0".into(); 7];
+                }),
+            ),
+            (
+                "trajectory_time_from_start",
+                Box::new(|p| p.trajectory_time_from_start = 0.0),
             ),
         ];
         for (key, change) in cases {

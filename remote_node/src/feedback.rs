@@ -1,7 +1,8 @@
 //! Joint values out of `sensor_msgs/JointState`, and the arm's recent motion.
 //!
 //! Joints are picked by name (Baxter publishes them in no fixed order, with other
-//! joints mixed in). A message that lacks one of the wanted joints, has arrays of
+//! joints mixed in; so does ros2_control's `joint_state_broadcaster` on
+//! `/joint_states`, in the order of its hardware interfaces). A message that lacks one of the wanted joints, has arrays of
 //! different lengths or a non-finite value is refused as a whole.
 //!
 //! [`History`] keeps the remote arm's recent samples with their arrival times and
@@ -25,9 +26,10 @@ pub enum InputError {
         names: usize,
         values: usize,
     },
-    /// A wanted joint is not in the message.
-    #[error("joint {0} is missing")]
-    MissingJoint(String),
+    /// Wanted joints that are not in the message (all of them, in the wanted
+    /// order), and how many names it has.
+    #[error("{} missing (the message names {present} joints)", missing_list(.missing))]
+    MissingJoints { missing: Vec<String>, present: usize },
     /// NaN or infinity.
     #[error("{what} of joint {name} is {value}, not a finite number")]
     NotFinite {
@@ -35,6 +37,13 @@ pub enum InputError {
         name: String,
         value: f64,
     },
+}
+
+fn missing_list(names: &[String]) -> String {
+    match names {
+        [one] => format!("joint {one} is"),
+        many => format!("joints {} are", many.join(", ")),
+    }
 }
 
 /// The values of `wanted` joints, by name, from parallel `names` / `values`
@@ -53,12 +62,23 @@ pub fn pick(
         });
     }
     let mut out = DVector::zeros(wanted.len());
-    for (slot, name) in out.iter_mut().zip(wanted) {
-        let index = names
-            .iter()
-            .position(|n| n == name)
-            .ok_or_else(|| InputError::MissingJoint(name.clone()))?;
-        let value = values[index];
+    let mut at = Vec::with_capacity(wanted.len());
+    for name in wanted {
+        at.push(names.iter().position(|n| n == name));
+    }
+    if at.iter().any(Option::is_none) {
+        return Err(InputError::MissingJoints {
+            missing: wanted
+                .iter()
+                .zip(&at)
+                .filter(|(_, i)| i.is_none())
+                .map(|(n, _)| n.clone())
+                .collect(),
+            present: names.len(),
+        });
+    }
+    for ((slot, name), index) in out.iter_mut().zip(wanted).zip(at) {
+        let value = values[index.expect("checked above")];
         if !value.is_finite() {
             return Err(InputError::NotFinite {
                 what,
@@ -167,7 +187,21 @@ mod tests {
         assert_eq!(got.as_slice(), &[1.0, 2.0]);
         assert_eq!(
             pick(&wanted, &names(&["a"]), &[1.0], "position"),
-            Err(InputError::MissingJoint("b".into()))
+            Err(InputError::MissingJoints {
+                missing: vec!["b".into()],
+                present: 1
+            })
+        );
+        let e = pick(
+            &names(&["a", "b", "c"]),
+            &names(&["b", "x"]),
+            &[1.0, 2.0],
+            "position",
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "joints a, c are missing (the message names 2 joints)"
         );
         assert!(matches!(
             pick(&wanted, &names(&["a", "b"]), &[1.0], "position"),

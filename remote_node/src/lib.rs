@@ -24,12 +24,16 @@
 //!   model ids of others are ignored).
 //! - [`config`]: the parameters and their validation into [`Settings`].
 //! - [`output`]: commands and status, and their ROS messages.
+//! - [`interface`]: the arm's command interface (Baxter's `JointCommand`, a
+//!   ros2_control forward position or joint trajectory controller) and the
+//!   controller's joint order.
 //! - [`warn`]: rate-limited warnings; [`time`]: monotonic nanoseconds.
 
 pub mod autonomy;
 pub mod config;
 pub mod controller;
 pub mod feedback;
+pub mod interface;
 pub mod limits;
 pub mod model_cache;
 pub mod output;
@@ -43,6 +47,7 @@ pub use config::{
 };
 pub use controller::{Event, GoalError, RemoteController};
 pub use feedback::InputError;
+pub use interface::{CommandEncoder, CommandInterface, CommandMessage, JointOrder, JointOrderError};
 pub use limits::{Limits, Reference};
 pub use model_cache::{ModelRejected, ModelUpdate, PreparedModel};
 pub use output::{Command, Mode, Status};

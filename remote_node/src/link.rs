@@ -8,11 +8,12 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use futures::StreamExt;
 use msgs::{
-    qos, Header, HsmmModel, Int32, JointCommand, JointState, RemoteStatus, StdString, Time,
+    qos, Float64MultiArray, Header, HsmmModel, Int32, JointCommand, JointState, JointTrajectory,
+    RemoteStatus, StdString, Time,
 };
 use remote_node::model_cache::{convert_and_prepare, Cancel};
 use remote_node::{
-    Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
+    CommandEncoder, CommandInterface, CommandMessage, Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
     RemoteParams, Settings,
 };
 use ros2_client::{Node, Publisher, WriteError};
@@ -51,11 +52,7 @@ pub async fn serve(
     mut param_changes: tokio::sync::mpsc::UnboundedReceiver<rosnode::services::Applied>,
     triggers: &rosnode::services::Triggers,
 ) -> Result<()> {
-    let command_pub: Publisher<JointCommand> = publisher(
-        node,
-        &params.joint_command_topic,
-        non_blocking(qos::command()),
-    )?;
+    let command_pub = CommandPublisher::new(node, &params.joint_command_topic, &settings)?;
     let status_pub: Publisher<RemoteStatus> =
         publisher(node, &params.status_topic, non_blocking(qos::ros_default()))?;
     let states = subscription::<JointState>(node, &params.joint_states_topic, qos::sensor())?;
@@ -73,6 +70,7 @@ pub async fn serve(
         domain_id,
         joint_states = %params.joint_states_topic,
         command = %params.joint_command_topic,
+        command_interface = params.command_interface.name(),
         model = %params.model_topic,
         heartbeat = %params.heartbeat_topic,
         "remote_node running"
@@ -131,10 +129,10 @@ pub async fn serve(
             }
         }
         if let Some(cmd) = controller.poll_command(t) {
-            match command_pub.publish(cmd.to_message()) {
+            match command_pub.publish(&cmd) {
                 Ok(()) => stats.commands += 1,
-                Err(WriteError::WouldBlock { .. }) => stats.dropped += 1,
-                Err(e) => {
+                Err(Sent::WouldBlock) => stats.dropped += 1,
+                Err(Sent::Failed(e)) => {
                     if let Some(n) = warnings.allow("publish_command", t) {
                         warn!(held_back = n, "cannot publish the joint command: {e}");
                     }
@@ -331,6 +329,77 @@ pub async fn serve(
         "stopped"
     );
     Ok(())
+}
+
+/// The joint command writer of the arm's interface.
+struct CommandPublisher {
+    encoder: CommandEncoder,
+    writer: CommandWriter,
+}
+
+enum CommandWriter {
+    Baxter(Publisher<JointCommand>),
+    ForwardPosition(Publisher<Float64MultiArray>),
+    JointTrajectory(Publisher<JointTrajectory>),
+}
+
+/// Why a command was not sent.
+enum Sent {
+    /// The reliable send window is full (counted as dropped).
+    WouldBlock,
+    /// Any other write error.
+    Failed(String),
+}
+
+impl<D> From<WriteError<D>> for Sent {
+    fn from(e: WriteError<D>) -> Self {
+        match e {
+            WriteError::WouldBlock { .. } => Sent::WouldBlock,
+            other => Sent::Failed(other.to_string()),
+        }
+    }
+}
+
+impl CommandPublisher {
+    /// A writer on `topic` of the type `settings.command_interface` takes. QoS:
+    /// reliable, volatile, depth 1 — matched by Baxter's reader and by
+    /// ros2_control's controllers (`rclcpp::SystemDefaultsQoS`, reliable).
+    fn new(node: &mut Node, topic: &str, settings: &Settings) -> Result<Self> {
+        let qos = non_blocking(qos::command());
+        let writer = match settings.command_interface {
+            CommandInterface::Baxter => CommandWriter::Baxter(publisher(node, topic, qos)?),
+            CommandInterface::ForwardPosition => {
+                CommandWriter::ForwardPosition(publisher(node, topic, qos)?)
+            }
+            CommandInterface::JointTrajectory => {
+                CommandWriter::JointTrajectory(publisher(node, topic, qos)?)
+            }
+        };
+        Ok(Self {
+            encoder: CommandEncoder::new(
+                settings.command_interface,
+                settings.controller_order.clone(),
+                settings.trajectory_time_from_start,
+            ),
+            writer,
+        })
+    }
+
+    fn publish(&self, command: &remote_node::Command) -> Result<(), Sent> {
+        match (&self.writer, self.encoder.encode(command)) {
+            (CommandWriter::Baxter(w), CommandMessage::Baxter(m)) => Ok(w.publish(m)?),
+            (CommandWriter::ForwardPosition(w), CommandMessage::ForwardPosition(m)) => {
+                Ok(w.publish(m)?)
+            }
+            (CommandWriter::JointTrajectory(w), CommandMessage::JointTrajectory(m)) => {
+                Ok(w.publish(m)?)
+            }
+            _ => Err(Sent::Failed(format!(
+                "no writer for command_interface {}",
+                self.encoder.interface().name()
+            ))),
+        }
+    }
 }
 
 /// CPU time of the calling thread, ns (0 where it cannot be read).
