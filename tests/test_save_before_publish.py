@@ -15,6 +15,12 @@ that published at the start of the save instead of its end fails this (tried).
 Temporary files an interrupted save left (`.model.json.tmp-<pid>`, planted here
 too) are gone once the next run has started.
 
+No wall deadline: on a loaded machine (load 13-15 on 2 cores) the first
+demonstration was learned 29 s after the writer matched (11 s for the whole test
+alone), and a 30 s deadline failed a correct node. The waits give up only when the
+node has spent a budget of its own CPU time without getting there
+(`world.waiting.wait_for`), or after minutes of wall time (a hung node).
+
     tests/isolated.sh .venv/bin/python -m pytest -q tests/test_save_before_publish.py
 """
 
@@ -33,6 +39,7 @@ import pytest
 
 from world import hotstab
 from world import ros_types as rt
+from world.waiting import wait_for
 from world.demonstrator import trajectory_message
 
 REPO = Path(__file__).resolve().parent.parent
@@ -77,11 +84,19 @@ def run_once(domain_id, model_file, fresh, rng, demos):
     models = rt.Collector(rt.reader(dp, "/hsmm/model", rt.HsmmModel, rt.latched()))
     writer = rt.writer(dp, "/operator/demonstration", rt.JointTrajectory, rt.jazzy_topic_pub())
     try:
-        deadline = time.monotonic() + 20
-        while not writer.get_matched_subscriptions():
-            assert proc.poll() is None, "operator_node exited:\n" + "".join(lines)
-            assert time.monotonic() < deadline, "no match:\n" + "".join(lines)
-            time.sleep(0.02)
+        def alive_and(condition):
+            def check():
+                assert proc.poll() is None, "operator_node exited:\n" + "".join(lines)
+                return condition()
+            return check
+
+        # Discovery: a few ms of the node's CPU alone; 20 CPU-seconds without a
+        # match is a node that does not come up.
+        try:
+            wait_for(alive_and(writer.get_matched_subscriptions), "no match",
+                     pids=[proc.pid], cpu=20.0, poll=0.02)
+        except AssertionError as e:
+            raise AssertionError(f"{e}:\n{''.join(lines)}") from None
         assert not stale & temp_files(model_file), f"left behind: {stale}"
         kill_after = len(models.samples) + rng.randint(3, 10)
         sent = [0]
@@ -96,11 +111,13 @@ def run_once(domain_id, model_file, fresh, rng, demos):
 
         publisher = threading.Thread(target=publish, daemon=True)
         publisher.start()
-        deadline = time.monotonic() + 30
-        while len(models.samples) < kill_after:
-            assert proc.poll() is None, "operator_node exited:\n" + "".join(lines)
-            assert time.monotonic() < deadline, "too few models:\n" + "".join(lines)
-            time.sleep(0.0005)
+        # Learning up to 10 demonstrations: well under a CPU-second each alone
+        # (the whole test, 8 runs, is 11 s wall on an idle machine).
+        try:
+            wait_for(alive_and(lambda: len(models.samples) >= kill_after),
+                     "too few models", pids=[proc.pid], cpu=60.0, poll=0.0005)
+        except AssertionError as e:
+            raise AssertionError(f"{e}:\n{''.join(lines)}") from None
         proc.send_signal(signal.SIGKILL)
         stop.set()
         publisher.join(timeout=5)
