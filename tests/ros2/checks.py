@@ -64,6 +64,9 @@ class Tier:
         self.only = only
         self.results = []  # (name, ok, why)
 
+    def wants(self, name):
+        return not self.only or any(k in name for k in self.only)
+
     def check(self, name, fn, *args, always=False):
         if self.only and not always and not any(k in name for k in self.only):
             return None
@@ -257,7 +260,11 @@ def message_matches_file(msg, model, what):
 def check_colcon(args):
     log = Path(args.colcon_log).read_text() if Path(args.colcon_log).exists() else ""
     assert args.colcon_rc == 0, f"colcon build exited {args.colcon_rc}: {log[-1500:]}"
-    print(f"     colcon build of hsmm_msgs + baxter_core_msgs: {args.colcon_ms / 1000:.1f} s")
+    finished = re.findall(r"Finished <<< (\S+)", log)
+    assert sorted(finished) == ["baxter_core_msgs", "hsmm_msgs", "hsmm_teleop"], \
+        f"colcon built {finished}: {log[-1500:]}"
+    print(f"     colcon build of the workspace (hsmm_msgs, hsmm_teleop, baxter_core_msgs): "
+          f"{args.colcon_ms / 1000:.1f} s")
 
 
 def check_interface_show():
@@ -631,6 +638,23 @@ class Peer:
         with self.lock:
             return [m for at, m in self.statuses if at >= t]
 
+    def state_left(self, q):
+        """The operator arm's joint state, as a Baxter would publish it (for an
+        operator_node without a simulator)."""
+        if not hasattr(self, "left_states"):
+            from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+            from sensor_msgs.msg import JointState
+            reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.VOLATILE)
+            self.JointState = JointState
+            self.left_states = self.node.create_publisher(JointState, "/robot/joint_states",
+                                                          reliable)
+        m = self.JointState()
+        m.header.stamp = self.node.get_clock().now().to_msg()
+        m.name = LEFT
+        m.position = [float(x) for x in q]
+        self.left_states.publish(m)
+
     def command_left(self, q):
         m = self.JointCommand()
         m.mode = 1
@@ -788,6 +812,241 @@ def story(tier, work):
     tier.check("story: no WARN or ERROR in the nodes' logs", check_clean_logs, op, rm)
 
 
+# ------------------------------------------- ros2_control arms (command_interface)
+
+# The ros2_control simulator's arm: the model's s0 … w2 under names of its own, the
+# controller's `joints` in another order, /joint_states in a third with an extra
+# (gripper) joint.
+RC_JOINTS = [f"a{i}" for i in range(1, 8)]
+RC_CONTROLLER = {"forward_position": ["a4", "a1", "a7", "a2", "a6", "a3", "a5"],
+                 "joint_trajectory": list(reversed(RC_JOINTS))}
+RC_HARDWARE = ["a7", "gripper", "a3", "a1", "a5", "a2", "a6", "a4"]
+RC_TOPIC = {"forward_position": "/forward_position_controller/commands",
+            "joint_trajectory": "/joint_trajectory_controller/joint_trajectory"}
+
+
+def ros2_control_remote(work, kind, goal, *extra):
+    return remote(work, "--ros-args", "-p", f"command_interface:={kind}",
+                  "-p", f"joint_names:=[{', '.join(RC_JOINTS)}]",
+                  "-p", f"controller_joints:=[{', '.join(RC_CONTROLLER[kind])}]",
+                  "-p", "topics.joint_states:=/joint_states",
+                  "-p", f"topics.joint_command:={RC_TOPIC[kind]}",
+                  "-p", f"goal:={goal}", "-p", "generation:=deterministic", *extra)
+
+
+def check_ros2_control(peer, work, kind, shared, drop_at=0.7):
+    """remote_node with `command_interface: <kind>` drives the rclpy ros2_control
+    simulator (its joint names, the controller's joint order another than the
+    model's, /joint_states in a third order with an extra joint): teleop through
+    operator_node (the operator's hand published as its joint states), the
+    operator killed at 70 % of the reach, the remote finishes at the explicit goal
+    (`-p goal:=`): the settled tip within 1 cm of the goal state's mirrored mean."""
+    import numpy as np
+    from world import hotstab
+    from world import kinematics as kin
+    if "model" not in shared:
+        shared["model"] = hsmm_learn([d.q for d in hotstab.generate(seed=5, per_receptacle=1)],
+                                     work)
+    model = shared["model"]
+    demo = hotstab.generate(seed=11, per_receptacle=1)[0]
+    end_tip = kin.fk(np.array(demo.q[-1]), "left")
+    ends = [g for g, tau in enumerate(model["end_probabilities"]) if tau > 0]
+    goal = min(ends, key=lambda g: float(np.linalg.norm(
+        kin.fk(np.array(model["means"][g]), "left") - end_tip)))
+    rwork = Path(work) / f"ros2_control-{kind}"
+    rwork.mkdir()
+    (rwork / "model.json").write_text(json.dumps(model))
+    record = rwork / "sim.jsonl"
+    sim = Proc("ros2_control_sim", ["python3", HERE / "ros2_control_sim.py", "--controller", kind,
+                                    "--joints", ",".join(RC_JOINTS),
+                                    "--controller-joints", ",".join(RC_CONTROLLER[kind]),
+                                    "--hardware-joints", ",".join(RC_HARDWARE),
+                                    "--record", record], rwork)
+    # The model file resumed and published at start; the heartbeat beats from
+    # the start (no arm publishes before the hand moves).
+    op = operator(rwork, "--ros-args", "-p", "segmentation.enabled:=false",
+                  "-p", "heartbeat_input_timeout:=0.0")
+    rm = ros2_control_remote(rwork, kind, goal)
+    procs = [rm, op, sim]
+    try:
+        wait_nodes("/ros2_control_sim", "/operator_node", "/remote_node")
+        wait_until(lambda: any(m.revision == model["revision"] and m.mode == 1
+                               for m in peer.status_since(0) if m.model_id == model["model_id"]),
+                   30, "the remote in teleop with the model")
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            peer.state_left(demo.q[0])
+            time.sleep(0.02)
+        t0 = time.monotonic()
+        cut = int(len(demo.q) * drop_at)
+        period, t = 0.01, time.monotonic()
+        for q in demo.q[:cut]:
+            peer.state_left(q)
+            t += period
+            time.sleep(max(0.0, t - time.monotonic()))
+        modes = {m.mode for m in peer.status_since(t0)}
+        assert 1 in modes and 2 not in modes, f"not in teleop while teleoperated: {modes}"
+        # Teleop went through the controller's joint order: the arm is near the
+        # mirrored operator (a wrong order sends values to other joints).
+        time.sleep(0.3)
+        arm = np.array(sim_record(record)[-1]["arm"])
+        gap = float(np.linalg.norm(kin.fk(arm, "right")[:3]
+                                   - kin.fk(kin.mirror(np.array(demo.q[cut - 1])), "right")[:3]))
+        op.stop(signal.SIGKILL)
+        t_drop = time.monotonic()
+        assert gap < 0.05, f"teleop: the tip {gap * 100:.1f} cm from the mirrored operator"
+        wait_until(lambda: any(m.mode == 2 for m in peer.status_since(t_drop)), 10,
+                   "MODE_AUTONOMOUS after the heartbeat stopped")
+        wait_until(lambda: any(m.mode == 3 for m in peer.status_since(t_drop)), 60,
+                   "MODE_HOLD: the autonomous motion settled")
+        time.sleep(0.5)
+        rows = sim_record(record)
+        arm = np.array(rows[-1]["arm"])
+        tip = kin.fk(arm, "right")[:3]
+        want = kin.fk(kin.mirror(np.array(model["means"][goal])), "right")[:3]
+        miss = float(np.linalg.norm(tip - want))
+        to_end = float(np.linalg.norm(tip - kin.fk(kin.mirror(np.array(demo.q[-1])), "right")[:3]))
+        print(f"     {kind}: teleop gap at the drop {gap * 100:.2f} cm; settled tip "
+              f"{miss * 100:.2f} cm from goal state {goal}'s mirrored mean "
+              f"({to_end * 100:.2f} cm from the mirrored end of the operator's motion); "
+              f"commands refused by the controller: {rows[-1]['refused']}")
+        assert rows[-1]["refused"] == 0, f"the controller refused {rows[-1]['refused']} commands"
+        assert miss < 0.01, f"{miss * 100:.2f} cm from the goal"
+        assert "ignored a joint state" not in rm.text(), rm.text()[-1500:]
+        if kind == "forward_position":
+            # Joint states without one of the arm's joints: the warning names it.
+            bad = remote(rwork, "--ros-args", "-r", "__node:=remote_missing",
+                         "-p", "command_interface:=forward_position",
+                         "-p", f"joint_names:=[{', '.join(RC_JOINTS[:6])}, wrist]",
+                         "-p", "topics.joint_states:=/joint_states",
+                         "-p", "topics.joint_command:=/unused/commands",
+                         "-p", "topics.status:=/remote_missing/status")
+            procs.append(bad)
+            wait_until(lambda: "joint wrist is missing (the message names 8 joints)"
+                       in bad.text(), 30, "the missing-joint warning")
+    finally:
+        for p in procs:
+            p.stop()
+
+
+def ros2_control(tier, work):
+    names = {kind: f"ros2_control: remote drives a {kind} controller sim through a "
+             "heartbeat drop (1 cm)" for kind in RC_TOPIC}
+    if not any(tier.wants(n) for n in names.values()):
+        return
+    shared = {}
+    for kind, name in names.items():
+        tier.check(name, check_ros2_control, tier.peer, work, kind, shared)
+
+
+# ------------------------------------------------- the hsmm_teleop ROS 2 package
+
+
+def pkg_prefix():
+    return Path(ros2("pkg", "prefix", "hsmm_teleop").strip())
+
+
+def check_pkg_prefix():
+    """`ros2 pkg prefix hsmm_teleop` is the colcon install; its executables, launch
+    file and config are where ROS 2 users look for them."""
+    prefix = pkg_prefix()
+    assert prefix == REPO / "target" / "ros2_ws" / "install" / "hsmm_teleop", prefix
+    exes = ros2("pkg", "executables", "hsmm_teleop").split()
+    assert exes == ["hsmm_teleop", "hsmm", "hsmm_teleop", "operator_node", "hsmm_teleop",
+                    "remote_node"], exes
+    share = prefix / "share" / "hsmm_teleop"
+    for f in ("launch/teleop.launch.py", "config/operator_node.yaml",
+              "config/remote_node.yaml", "package.xml"):
+        assert (share / f).is_file(), f"{share / f} not installed"
+    for name in ("operator_node", "remote_node"):
+        assert (share / "config" / f"{name}.yaml").read_text() == \
+            (REPO / "config" / f"{name}.yaml").read_text(), f"{name}.yaml differs"
+    print(f"     ros2 pkg prefix hsmm_teleop: {prefix}")
+
+
+def stop_group(p, sig=signal.SIGINT, timeout=20):
+    """Stops a `ros2 run`/`ros2 launch` and what it started (its process group)."""
+    if p.alive():
+        try:
+            os.killpg(p.proc.pid, sig)
+            p.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.proc.pid, signal.SIGKILL)
+            p.proc.wait()
+        except ProcessLookupError:
+            pass
+    p._log.close()
+    return p.proc.returncode
+
+
+def reaches_teleop(peer, t0, what, timeout=30):
+    wait_until(lambda: any(m.mode == 1 for m in peer.status_since(t0)), timeout,
+               f"/remote/status MODE_TELEOP ({what})")
+
+
+def check_ros2_run(peer, work):
+    """`ros2 run hsmm_teleop operator_node --ros-args …` and `ros2 run hsmm_teleop
+    remote_node`: both up, the remote in teleop on the operator's heartbeat."""
+    rwork = Path(work) / "ros2_run"
+    rwork.mkdir()
+    t0 = time.monotonic()
+    op = Proc("ros2_run_operator", ["ros2", "run", "hsmm_teleop", "operator_node", "--ros-args",
+                                    "-p", f"model_file:={rwork / 'model.json'}",
+                                    "-p", "heartbeat_input_timeout:=0.0"], rwork)
+    rm = Proc("ros2_run_remote", ["ros2", "run", "hsmm_teleop", "remote_node", "--ros-args",
+                                  "-p", "heartbeat_timeout:=0.7"], rwork)
+    try:
+        wait_nodes("/operator_node", "/remote_node")
+        reaches_teleop(peer, t0, "ros2 run")
+        assert param_get("/remote_node", "heartbeat_timeout") == "Double value is: 0.7"
+    finally:
+        codes = [stop_group(p) for p in (rm, op)]
+    assert codes == [0, 0], f"exit codes {codes}: {op.text()[-800:]}{rm.text()[-800:]}"
+
+
+def check_pkg_launch(peer, work):
+    """`ros2 launch hsmm_teleop teleop.launch.py`: its defaults are the package's
+    (binaries in lib/hsmm_teleop, parameter files in share/hsmm_teleop/config),
+    both nodes up with them, the remote in teleop; Ctrl-C stops both cleanly."""
+    prefix = pkg_prefix()
+    shown = ros2("launch", "hsmm_teleop", "teleop.launch.py", "--show-args")
+    share = prefix / "share" / "hsmm_teleop"
+    for want in (f"(default: '{share / 'config' / 'remote_node.yaml'}')",
+                 f"(default: '{share / 'config' / 'operator_node.yaml'}')",
+                 f"(default: '{prefix / 'lib' / 'hsmm_teleop'}')"):
+        assert want in shown, f"{want} not in:\n{shown}"
+    lwork = Path(work) / "pkg_launch"
+    lwork.mkdir()
+    params = yaml.safe_load((share / "config" / "operator_node.yaml").read_text())
+    p = params["operator_node"]["ros__parameters"]
+    p["model_file"] = str(lwork / "model.json")
+    p["heartbeat_input_timeout"] = 0.0
+    (lwork / "operator.yaml").write_text(yaml.safe_dump(params))
+    t0 = time.monotonic()
+    launch = Proc("pkg_launch", ["ros2", "launch", "hsmm_teleop", "teleop.launch.py",
+                                 f"operator_params:={lwork / 'operator.yaml'}"], lwork)
+    try:
+        wait_nodes("/operator_node", "/remote_node")
+        reaches_teleop(peer, t0, "ros2 launch hsmm_teleop")
+        # The remote's parameter file is the package's (its default).
+        assert param_get("/remote_node", "command_interface") == "String value is: baxter"
+    finally:
+        rc = stop_group(launch)
+    text = launch.text()
+    assert rc == 0, f"ros2 launch exited {rc}: {text[-1500:]}"
+    for name in ("operator_node", "remote_node"):
+        assert re.search(rf"\[{name}-\d+\]: process has finished cleanly", text), \
+            f"{name} did not finish cleanly:\n{text[-1500:]}"
+
+
+def package(tier, work):
+    tier.check("hsmm_teleop package: ros2 pkg prefix, executables, share", check_pkg_prefix)
+    tier.check("hsmm_teleop package: ros2 run operator_node --ros-args … and remote_node "
+               "reach teleop", check_ros2_run, tier.peer, work)
+    tier.check("hsmm_teleop package: ros2 launch hsmm_teleop teleop.launch.py reaches teleop "
+               "(Ctrl-C)", check_pkg_launch, tier.peer, work)
+
+
 # ------------------------------------------------------------------ ros2 launch
 
 
@@ -933,7 +1192,8 @@ def main():
     work = tempfile.mkdtemp(prefix="ros2-tier-")
     print(f"ros2 tier: ROS_DISTRO={os.environ.get('ROS_DISTRO')} "
           f"RMW={os.environ.get('RMW_IMPLEMENTATION')} work={work}", flush=True)
-    if not tier.check("colcon build hsmm_msgs baxter_core_msgs", check_colcon, args, always=True):
+    if not tier.check("colcon build of the workspace (hsmm_msgs, hsmm_teleop, baxter_core_msgs)",
+                      check_colcon, args, always=True):
         tier.summary(time.monotonic() - t0)
         sys.exit(1)
     tier.check("ros2 interface show", check_interface_show)
@@ -983,6 +1243,8 @@ def main():
     tier.peer = peer
     try:
         story(tier, work)
+        ros2_control(tier, work)
+        package(tier, work)
         tier.check("ros2 launch hsmm_teleop.launch.py (Ctrl-C)", check_launch, work)
         tier.check("ros2 launch with_sim:=true without the venv says so",
                    check_launch_sim_needs_venv, work)

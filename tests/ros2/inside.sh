@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Inside the private namespace (tests/ros2/tier.sh starts this): sources ROS 2,
-# builds the interface packages with colcon into target/ros2_ws and runs the checks.
+# builds the workspace with colcon into target/ros2_ws and runs the checks.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$repo"
@@ -15,14 +15,27 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 unset ROS_LOCALHOST_ONLY ROS_AUTOMATIC_DISCOVERY_RANGE
 trap 'ros2 daemon stop >/dev/null 2>&1 || true' EXIT
 
-# The interface packages: ours and the tests' baxter_core_msgs, built outside the
-# source tree (target/ is ignored by git). Counted as a check by checks.py.
+# The workspace as a user builds it: colcon crawls the repository (hsmm_msgs,
+# hsmm_teleop; tests/ros2/baxter_core_msgs is COLCON_IGNOREd there so that it never
+# clashes with a real Baxter SDK, and built from a copy here), outside the source
+# tree (target/ is ignored by git). hsmm_teleop's cargo build reuses the debug
+# binaries tier.sh just built (same target directory, same profile): a no-op.
+# Counted as a check by checks.py.
 ws="$repo/target/ros2_ws"
-mkdir -p "$ws"
+mkdir -p "$ws/test_src"
+rm -rf "$ws/test_src/baxter_core_msgs"
+cp -rp tests/ros2/baxter_core_msgs "$ws/test_src/"   # -p: unchanged files stay built
+rm -f "$ws/test_src/baxter_core_msgs/COLCON_IGNORE"
+# A build directory configured from the package's old place (before the copy).
+cache="$ws/build/baxter_core_msgs/CMakeCache.txt"
+if [ -f "$cache" ] && ! grep -q "^CMAKE_HOME_DIRECTORY:INTERNAL=$ws/test_src/baxter_core_msgs\$" "$cache"; then
+    rm -rf "$ws/build/baxter_core_msgs"
+fi
 start=$(date +%s%N)
 rc=0
-colcon --log-base "$ws/log" build --build-base "$ws/build" --install-base "$ws/install" \
-    --base-paths msgs/hsmm_msgs tests/ros2/baxter_core_msgs \
+CARGO_NET_OFFLINE=true colcon --log-base "$ws/log" build --build-base "$ws/build" \
+    --install-base "$ws/install" --base-paths "$repo" \
+    --cmake-args -DHSMM_CARGO_PROFILE=debug "-DHSMM_CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$repo/target}" \
     --event-handlers console_direct- >"$ws/colcon.log" 2>&1 || rc=$?
 end=$(date +%s%N)
 if [ "$rc" = 0 ]; then
