@@ -14,22 +14,41 @@ quick=false
 
 echo "== setup"
 tests/setup_world.sh
+zenoh_pid=""
+zenoh_log="$(mktemp -t hsmm-zenoh-build.XXXXXX)"
+if ! $quick; then
+    # The zenoh/DDS bridge of tests/test_two_site_zenoh.py, cached outside the clone
+    # (a no-op once built). A first build is 10-25 min of CPU on 2 cores: it runs in
+    # the background at the lowest priority (nice 19: a test at nice 0 gets ~98 % of
+    # a contended core) while the workspace builds and the other tests run, and is
+    # waited for just before the one test that needs it. After setup_world.sh: both
+    # may apt-get install.
+    HSMM_ZENOH_NICE=19 tests/link/build_zenoh.sh >"$zenoh_log" 2>&1 &
+    zenoh_pid=$!
+fi
 # Build outside the namespace (crates may need downloading), test inside it.
 cargo test --workspace --no-run --quiet
 cargo build --workspace --bins --examples --quiet
-if ! $quick; then
-    # the zenoh/DDS bridge of tests/test_two_site_zenoh.py, cached outside the clone
-    # (a first build ~15 min on 2 cores; a no-op afterwards)
-    tests/link/build_zenoh.sh >/dev/null
-fi
 
 echo "== Rust tests (isolated network namespace)"
 tests/isolated.sh cargo test --workspace --offline --quiet
 
 if ! $quick; then
     echo "== Python test world and wire tests (isolated network namespace)"
+    tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider \
+        tests --ignore=tests/ros2 --ignore=tests/test_two_site_zenoh.py
+
+    echo "== zenoh bridge test (waits for the bridge build started at setup)"
+    t0=$(date +%s)
+    if ! wait "$zenoh_pid"; then
+        cat "$zenoh_log" >&2
+        echo "tests/run.sh: tests/link/build_zenoh.sh failed (its output above)" >&2
+        exit 1
+    fi
+    grep -h "build_zenoh: built in" "$zenoh_log" || true
+    echo "(waited $(( $(date +%s) - t0 )) s for the bridge build)"
     tests/isolated.sh env HSMM_REQUIRE_ZENOH=1 .venv/bin/python -m pytest -q -p no:cacheprovider \
-        tests --ignore=tests/ros2
+        tests/test_two_site_zenoh.py
 
     # ROS 2 from ../shared/ros2 unless one is sourced; its own summary line
     # "ros2 tier: N checks, M passed".
