@@ -112,9 +112,10 @@ class Rust:
 
 
 def wait_until(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
+    from world.waiting import ShareClock
+    clock = ShareClock()  # `timeout` on the fair-share clock (world.waiting)
     while not predicate():
-        if time.monotonic() > deadline:
+        if clock.elapsed() > timeout:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.01)
 

@@ -36,6 +36,7 @@ from cyclonedds.util import duration
 from world import hotstab
 from world import ros_types as rt
 from world.demonstrator import Demonstrator
+from world.waiting import ShareClock
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
@@ -89,10 +90,10 @@ class Operator:
         return [line for line in self.lines if "demonstration learned" in line]
 
     def wait(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
+        clock = ShareClock()  # `timeout` on the fair-share clock (world.waiting)
         while not predicate():
             assert self.proc.poll() is None, "operator_node exited:\n" + "\n".join(self.lines)
-            if time.monotonic() > deadline:
+            if clock.elapsed() > timeout:
                 raise AssertionError(f"timed out waiting for {what}:\n" + "\n".join(self.lines))
             time.sleep(0.02)
 

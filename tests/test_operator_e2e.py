@@ -66,14 +66,10 @@ def scenario(domain, timeout=120):
 
 
 def wait_until(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.02)
+    """`timeout` on the fair-share clock (`world.waiting`): longer in wall time on a
+    busy machine, never shorter."""
+    from world.waiting import wait_for
+    return wait_for(predicate, f"waiting for {what}", timeout=timeout, poll=0.02)
 
 
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
@@ -653,9 +649,9 @@ def binaries():
 def test_operator(binaries, name):
     _, domain, timeout = SCENARIOS[name]
     env = dict(os.environ, PYTHONPATH=str(HERE))
-    proc = subprocess.run([str(ISOLATED), sys.executable, str(Path(__file__).resolve()),
-                           name, "--domain", str(domain)],
-                          capture_output=True, text=True, timeout=timeout, env=env, cwd=REPO)
+    from world.waiting import run_patiently
+    proc = run_patiently([str(ISOLATED), sys.executable, str(Path(__file__).resolve()),
+                          name, "--domain", str(domain)], timeout, env=env, cwd=REPO)
     if proc.returncode == 97:
         pytest.fail(f"no private network namespace, refusing to run DDS: {proc.stderr}")
     assert proc.returncode == 0, (

@@ -40,6 +40,7 @@ from world import hotstab
 from world import kinematics as kin
 from world import ros_types as rt
 from world.heartbeat import Heartbeat
+from world.waiting import ShareClock
 from world.sim import BaxterSim
 
 REPO = Path(__file__).resolve().parent.parent
@@ -156,9 +157,10 @@ class World:
         self.node = RemoteNode(domain_id, *node_args)
 
     def wait_status(self, predicate, timeout):
-        """The first status satisfying `predicate` (arriving before the deadline)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        """The first status satisfying `predicate` (arriving before the deadline:
+        `timeout` on the fair-share clock of `world.waiting`)."""
+        clock = ShareClock()
+        while clock.elapsed() < timeout:
             for t, s in list(self.status.samples):
                 if predicate(s):
                     return t, s

@@ -36,6 +36,7 @@ from world import ros_types as rt
 from world.demonstrator import Demonstrator
 from world.heartbeat import Heartbeat
 from world.sim import BaxterSim
+from world.waiting import ShareClock
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
@@ -100,13 +101,13 @@ class Child:
 
 
 def wait_until(predicate, timeout, what, node):
-    deadline = time.monotonic() + timeout
+    clock = ShareClock()  # `timeout` on the fair-share clock (world.waiting)
     while True:
         value = predicate()
         if value:
             return value
         assert node.proc.poll() is None, f"node exited {node.proc.returncode}:\n{node.log()}"
-        if time.monotonic() > deadline:
+        if clock.elapsed() > timeout:
             raise AssertionError(f"timed out after {timeout} s waiting for {what}\n{node.log()}")
         time.sleep(0.02)
 

@@ -1094,7 +1094,10 @@ def check_launch_sim_needs_venv(work):
     import shutil
     fake = Path(work) / "fake_repo"
     (fake / "launch_scripts").mkdir(parents=True)
+    (fake / "ros2" / "hsmm_teleop" / "launch").mkdir(parents=True)
     shutil.copy(REPO / "launch_scripts" / "hsmm_teleop.launch.py", fake / "launch_scripts")
+    shutil.copy(REPO / "ros2" / "hsmm_teleop" / "launch" / "teleop.launch.py",
+                fake / "ros2" / "hsmm_teleop" / "launch")
     p = subprocess.run(["ros2", "launch", fake / "launch_scripts" / "hsmm_teleop.launch.py",
                         f"bin_dir:={BIN}", "with_sim:=true"], capture_output=True, text=True,
                        timeout=60)

@@ -31,10 +31,12 @@ def domain_id():
 
 
 def wait_until(predicate, timeout, poll=0.01):
-    """Poll `predicate()` until true or `timeout` seconds pass; returns the last value."""
-    deadline = time.monotonic() + timeout
+    """Poll `predicate()` until true or `timeout` seconds of the fair-share clock
+    (`world.waiting`) pass; returns the last value."""
+    from world.waiting import ShareClock
+    clock = ShareClock()
     while True:
         value = predicate()
-        if value or time.monotonic() >= deadline:
+        if value or clock.elapsed() >= timeout:
             return value
         time.sleep(poll)

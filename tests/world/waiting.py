@@ -86,3 +86,22 @@ def wait_for(predicate, what, timeout=None, pids=(), cpu=None, wall=600.0, poll=
         if time.monotonic() - start_wall > wall:
             raise AssertionError(f"{what}: timed out after {wall} s wall")
         time.sleep(poll)
+
+
+def run_patiently(args, timeout, **kwargs):
+    """`subprocess.run(args, capture_output=True, text=True, timeout=timeout, ...)` with
+    the timeout on the fair-share clock: a scenario that takes 100 s alone is not
+    killed at 170 s wall on a machine that gives it a fifth of a core."""
+    import subprocess
+    clock = ShareClock()
+    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          **kwargs) as p:
+        while True:
+            try:
+                out, err = p.communicate(timeout=1.0)
+                return subprocess.CompletedProcess(args, p.returncode, out, err)
+            except subprocess.TimeoutExpired:
+                if clock.elapsed() > timeout:
+                    p.kill()
+                    out, err = p.communicate()
+                    raise subprocess.TimeoutExpired(args, timeout, out, err) from None
