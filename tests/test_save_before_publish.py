@@ -4,8 +4,8 @@ publishes back to back; no reader may ever have seen a revision newer than the o
 in the file.
 
 operator_node saves on a thread of its own and publishes a revision only when a save
-of it (or of a newer one) has finished. Here trajectory demonstrations arrive every
-0.1 s (each a new revision of a model growing to ~160 states), a latched reader
+of it (or of a newer one) has finished. Here trajectory demonstrations arrive back
+to back (each a new revision of a model growing to ~160 states), a latched reader
 collects every model message, and the node is killed with SIGKILL as soon as the
 reader has received a seeded random number (3–10) of models, i.e. a few
 milliseconds after a publication, well within the save of the next one; the next
@@ -18,8 +18,10 @@ too) are gone once the next run has started.
 No wall deadline: on a loaded machine (load 13-15 on 2 cores) the first
 demonstration was learned 29 s after the writer matched (11 s for the whole test
 alone), and a 30 s deadline failed a correct node. The waits give up only when the
-node has spent a budget of its own CPU time without getting there
-(`world.waiting.wait_for`), or after minutes of wall time (a hung node).
+node has spent a budget of its own CPU time without the next model
+(`world.waiting.wait_for`), or after minutes of wall time without one (a hung
+node). Demonstrations go out paced by the reader (at most two it has no model of),
+not on a timer.
 
     tests/isolated.sh .venv/bin/python -m pytest -q tests/test_save_before_publish.py
 """
@@ -28,6 +30,7 @@ import itertools
 import json
 import os
 import random
+import re
 import signal
 import socket
 import subprocess
@@ -47,6 +50,7 @@ TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
 OPERATOR = Path(os.environ.get("OPERATOR_NODE", TARGET / "debug" / "operator_node"))
 _DOMAINS = itertools.count(int(os.environ.get("KILL9_DOMAIN_BASE", 160)))
 RUNS = 8
+LEARNED = re.compile(r"demonstration learned .*?revision=(\d+)")
 
 
 @pytest.fixture
@@ -102,20 +106,40 @@ def run_once(domain_id, model_file, fresh, rng, demos):
         sent = [0]
         stop = threading.Event()
 
+        def covered():
+            """Demonstrations of this run whose revision (or a newer one) the
+            reader has: the node publishes the newest after each save, so one
+            model can cover several."""
+            newest = max((m.revision for m in models.values()), default=0)
+            revisions = [int(r) for r in LEARNED.findall("".join(list(lines)))]
+            return sum(1 for r in revisions[first_learned:] if r <= newest)
+
+        # Back to back, paced by the reader: at most two demonstrations the reader
+        # has no model of yet, so that the next is being learned (and then saved)
+        # whenever one is published, and a model stays in the writer long enough
+        # to be delivered. (One every 0.1 s whatever happened: at load 22-25 the
+        # node learned 419 demonstrations in 335 s, a new 250 kB revision about
+        # every second replacing the last, and the reader got fewer than 3.)
+        first_learned = len(LEARNED.findall("".join(list(lines))))
+
         def publish():
             while not stop.is_set():
-                demo = demos[sent[0] % len(demos)]
-                writer.write(trajectory_message(demo.q, demo.dt))
-                sent[0] += 1
-                stop.wait(0.1)
+                if sent[0] - covered() < 2:
+                    demo = demos[sent[0] % len(demos)]
+                    writer.write(trajectory_message(demo.q, demo.dt))
+                    sent[0] += 1
+                stop.wait(0.02)
 
         publisher = threading.Thread(target=publish, daemon=True)
         publisher.start()
-        # Learning up to 10 demonstrations: well under a CPU-second each alone
-        # (the whole test, 8 runs, is 11 s wall on an idle machine).
+        # Up to 10 models, each a demonstration learned and saved (about a
+        # CPU-second alone; the whole test, 8 runs, is 11 s wall on an idle
+        # machine): 60 s of the node's CPU without a new model is a node that does
+        # not publish; a slow disk (fsync) costs no CPU, the wall cap bounds it.
         try:
             wait_for(alive_and(lambda: len(models.samples) >= kill_after),
-                     "too few models", pids=[proc.pid], cpu=60.0, poll=0.0005)
+                     "too few models", pids=[proc.pid], cpu=60.0, poll=0.0005,
+                     progress=lambda: len(models.samples))
         except AssertionError as e:
             raise AssertionError(f"{e}:\n{''.join(lines)}") from None
         proc.send_signal(signal.SIGKILL)

@@ -6,8 +6,8 @@ mod common;
 
 use msgs::wire::CDR_LE_HEADER;
 use msgs::{
-    from_cdr, to_cdr, Bool, Duration, Float64MultiArray, Header, HsmmModel, Int32, JointCommand, JointState,
-    JointTrajectory, JointTrajectoryPoint, RemoteStatus, RosMessage, Time, WireError,
+    from_cdr, to_cdr, Bool, Duration, Float64MultiArray, Header, HsmmModel, Int32, JointCommand,
+    JointState, JointTrajectory, JointTrajectoryPoint, RemoteStatus, RosMessage, Time, WireError,
 };
 use proptest::prelude::*;
 

@@ -542,8 +542,10 @@ impl RemoteParams {
             }
         }
         let (joint_names, controller_order) = self.joints(arm)?;
-        let trajectory_time_from_start =
-            positive("trajectory_time_from_start", self.trajectory_time_from_start)?;
+        let trajectory_time_from_start = positive(
+            "trajectory_time_from_start",
+            self.trajectory_time_from_start,
+        )?;
         if trajectory_time_from_start > 10.0 {
             return Err(bad(
                 "trajectory_time_from_start",
@@ -617,7 +619,10 @@ impl RemoteParams {
             }
             for (i, name) in self.joint_names.iter().enumerate() {
                 if name.trim().is_empty() || name.chars().any(char::is_control) {
-                    return Err(bad("joint_names", format!("name {i} is empty or holds control characters")));
+                    return Err(bad(
+                        "joint_names",
+                        format!("name {i} is empty or holds control characters"),
+                    ));
                 }
                 if self.joint_names[..i].contains(name) {
                     return Err(bad("joint_names", format!("{name} is listed twice")));
@@ -826,8 +831,14 @@ mod tests {
                 "operator_session",
                 Box::new(|p| p.operator_session = "a;b".into()),
             ),
-            ("joint_names", Box::new(|p| p.joint_names = vec!["j".into(); 6])),
-            ("joint_names", Box::new(|p| p.joint_names = vec!["j".into(); 7])),
+            (
+                "joint_names",
+                Box::new(|p| p.joint_names = vec!["j".into(); 6]),
+            ),
+            (
+                "joint_names",
+                Box::new(|p| p.joint_names = vec!["j".into(); 7]),
+            ),
             (
                 "controller_joints",
                 Box::new(|p| p.controller_joints = vec!["right_s0".into()]),

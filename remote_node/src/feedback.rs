@@ -29,7 +29,10 @@ pub enum InputError {
     /// Wanted joints that are not in the message (all of them, in the wanted
     /// order), and how many names it has.
     #[error("{} missing (the message names {present} joints)", missing_list(.missing))]
-    MissingJoints { missing: Vec<String>, present: usize },
+    MissingJoints {
+        missing: Vec<String>,
+        present: usize,
+    },
     /// NaN or infinity.
     #[error("{what} of joint {name} is {value}, not a finite number")]
     NotFinite {

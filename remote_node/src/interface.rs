@@ -63,8 +63,11 @@ pub enum JointOrderError {
     /// Not as many joints as the arm has.
     #[error("{found} joints, but the arm has {expected} ({arm}): list each of them once")]
     Count {
+        /// The arm's joint count.
         expected: usize,
+        /// The joints listed.
         found: usize,
+        /// The arm's joints, comma-separated.
         arm: String,
     },
     /// A joint named twice.
@@ -72,7 +75,12 @@ pub enum JointOrderError {
     Duplicate(String),
     /// Joints that are not the arm's.
     #[error("{} not among the arm's joints ({arm})", list(.unknown))]
-    Unknown { unknown: Vec<String>, arm: String },
+    Unknown {
+        /// The names that are not the arm's.
+        unknown: Vec<String>,
+        /// The arm's joints, comma-separated.
+        arm: String,
+    },
 }
 
 fn list(names: &[String]) -> String {
@@ -231,7 +239,10 @@ mod tests {
         let order = JointOrder::new(&arm, &names(&["c", "a", "b"])).unwrap();
         assert_eq!(order.apply(&[1.0, 2.0, 3.0]), vec![3.0, 1.0, 2.0]);
         assert_eq!(order.names(), &names(&["c", "a", "b"])[..]);
-        assert_eq!(JointOrder::same(&arm).apply(&[1.0, 2.0, 3.0]), vec![1.0, 2.0, 3.0]);
+        assert_eq!(
+            JointOrder::same(&arm).apply(&[1.0, 2.0, 3.0]),
+            vec![1.0, 2.0, 3.0]
+        );
         assert_eq!(
             JointOrder::new(&arm, &names(&["c", "a"])),
             Err(JointOrderError::Count {
@@ -250,7 +261,10 @@ mod tests {
             "joints x, y are not among the arm's joints (a, b, c)"
         );
         let e = JointOrder::new(&arm, &names(&["c", "x", "b", "a"])).unwrap_err();
-        assert_eq!(e.to_string(), "joint x is not among the arm's joints (a, b, c)");
+        assert_eq!(
+            e.to_string(),
+            "joint x is not among the arm's joints (a, b, c)"
+        );
     }
 
     // Every permutation of 4 joints: the controller gets, for each of its

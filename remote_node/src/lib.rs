@@ -47,7 +47,9 @@ pub use config::{
 };
 pub use controller::{Event, GoalError, RemoteController};
 pub use feedback::InputError;
-pub use interface::{CommandEncoder, CommandInterface, CommandMessage, JointOrder, JointOrderError};
+pub use interface::{
+    CommandEncoder, CommandInterface, CommandMessage, JointOrder, JointOrderError,
+};
 pub use limits::{Limits, Reference};
 pub use model_cache::{ModelRejected, ModelUpdate, PreparedModel};
 pub use output::{Command, Mode, Status};

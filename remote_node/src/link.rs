@@ -13,8 +13,8 @@ use msgs::{
 };
 use remote_node::model_cache::{convert_and_prepare, Cancel};
 use remote_node::{
-    CommandEncoder, CommandInterface, CommandMessage, Event, ModelRejected, ModelUpdate, Nanos, PreparedModel, RateLimiter, RemoteController,
-    RemoteParams, Settings,
+    CommandEncoder, CommandInterface, CommandMessage, Event, ModelRejected, ModelUpdate, Nanos,
+    PreparedModel, RateLimiter, RemoteController, RemoteParams, Settings,
 };
 use ros2_client::{Node, Publisher, WriteError};
 use rosnode::escape;

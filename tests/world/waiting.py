@@ -57,7 +57,8 @@ class ShareClock:
         return self._elapsed
 
 
-def wait_for(predicate, what, timeout=None, pids=(), cpu=None, wall=600.0, poll=0.01):
+def wait_for(predicate, what, timeout=None, pids=(), cpu=None, wall=600.0, poll=0.01,
+             progress=None):
     """Polls `predicate` until it returns something truthy, and returns that.
 
     Gives up (AssertionError naming `what` and the clock that ran out) when
@@ -65,6 +66,9 @@ def wait_for(predicate, what, timeout=None, pids=(), cpu=None, wall=600.0, poll=
       since the wait began;
     - `timeout` is given: `timeout` seconds of the fair-share clock passed;
     - always: `wall` wall seconds passed (the cap for a hung process).
+    `progress`, if given, is called at every poll: a value that changes when the
+    work moves on (a count of messages received); each change restarts all three
+    budgets, so they bound the time to the next step, not to the end.
     """
     start_wall = time.monotonic()
     share = ShareClock()
@@ -73,10 +77,17 @@ def wait_for(predicate, what, timeout=None, pids=(), cpu=None, wall=600.0, poll=
         return sum(c for c in (cpu_seconds(p) for p in pids) if c is not None)
 
     cpu_start = used() if pids else 0.0
+    last = progress() if progress else None
     while True:
         value = predicate()
         if value:
             return value
+        if progress:
+            now = progress()
+            if now != last:
+                last = now
+                start_wall, share = time.monotonic(), ShareClock()
+                cpu_start = used() if pids else 0.0
         if pids and cpu is not None and used() - cpu_start > cpu:
             raise AssertionError(f"{what}: not after {cpu} s of CPU of the process(es) "
                                  f"({time.monotonic() - start_wall:.1f} s wall)")
