@@ -195,8 +195,11 @@ pub enum TypeHashError {
     /// A line of a `.msg` text that is not a field, constant or comment.
     #[error("{type_name}: cannot parse `{line}`: {reason}")]
     Parse {
+        /// The type whose definition it is.
         type_name: String,
+        /// The line.
         line: String,
+        /// What is wrong with it.
         reason: String,
     },
 }

@@ -22,8 +22,11 @@ pub enum InputError {
     /// `name` and the values differ in length.
     #[error("{names} joint names but {values} {what}")]
     LengthMismatch {
+        /// Which array (`position`, `velocity`).
         what: &'static str,
+        /// Number of joint names.
         names: usize,
+        /// Number of values.
         values: usize,
     },
     /// Wanted joints that are not in the message (all of them, in the wanted
@@ -36,8 +39,11 @@ pub enum InputError {
     /// NaN or infinity.
     #[error("{what} of joint {name} is {value}, not a finite number")]
     NotFinite {
+        /// Which array (`position`, `velocity`).
         what: &'static str,
+        /// The joint.
         name: String,
+        /// The value.
         value: f64,
     },
 }

@@ -29,6 +29,8 @@
 //!   controller's joint order.
 //! - [`warn`]: rate-limited warnings; [`time`]: monotonic nanoseconds.
 
+#![warn(missing_docs)]
+
 pub mod autonomy;
 pub mod config;
 pub mod controller;

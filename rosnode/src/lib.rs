@@ -19,6 +19,9 @@
 //!   topic, non-blocking reliable writers.
 //! - [`logging`]: `tracing` to standard error and to `/rosout`, `--log-level`,
 //!   the DDS stack kept quiet.
+//! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_LOCALHOST_ONLY` and
+//!   `ROS_STATIC_PEERS` combined as `rcl` and `rmw_cyclonedds_cpp` do, applied to
+//!   the DDS participant.
 //! - [`security`]: DDS Security as `rcl` switches it on (`ROS_SECURITY_ENABLE`,
 //!   `_STRATEGY`, `_KEYSTORE`, `_ENCLAVE_OVERRIDE`, `--enclave`), and the DDS
 //!   participant for it.
@@ -26,7 +29,10 @@
 //!   [`domain_id_from_env`] is `msgs`'s, re-exported so that a node's start-up is
 //!   in one place.
 
+#![warn(missing_docs)]
+
 pub mod args;
+pub mod discovery;
 pub mod logging;
 pub mod param_table;
 pub mod params;
@@ -76,11 +82,10 @@ pub fn take_use_sim_time(p: &mut Parameters) -> Result<(), ParamError> {
 }
 
 /// Ends a node in the order that leaves clean logs and tells peers at once: the
-/// node first, while its spinner task still exists to hear that it must stop
-/// (else ros2-client logs "Cannot notify spin task to stop"); a moment for the
-/// discovery update without the node to go out (`ros2 node list` drops it then,
-/// not when the participant's lease runs out); then the runtime with the
-/// spinner; the context (the DDS participant) last.
+/// node first (the nodes run no ros2-client spinner: nothing else needs it); a
+/// moment for the discovery update without the node to go out (`ros2 node list`
+/// drops it then, not when the participant's lease runs out); then the runtime;
+/// the context (the DDS participant) last. About 0.3 s in all.
 pub fn shut_down(
     node: ros2_client::Node,
     runtime: tokio::runtime::Runtime,
