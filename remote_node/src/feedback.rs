@@ -33,7 +33,9 @@ pub enum InputError {
     /// order), and how many names it has.
     #[error("{} missing (the message names {present} joints)", missing_list(.missing))]
     MissingJoints {
+        /// The wanted joints the message lacks.
         missing: Vec<String>,
+        /// How many joint names the message has.
         present: usize,
     },
     /// NaN or infinity.

@@ -1069,8 +1069,10 @@ def check_launch(work):
     try:
         wait_nodes("/operator_node", "/remote_node")
         if with_sim:
+            # 60 s: at load 10-16 the CLI's graph did not show the Python simulator
+            # within 20 s once (it had published for 19 s).
             wait_until(lambda: "Publisher count: 1" in ros2("topic", "info", "/robot/joint_states"),
-                       20, "the launched simulator's /robot/joint_states")
+                       60, "the launched simulator's /robot/joint_states")
         assert param_get("/operator_node", "model_publish_rate") == "Double value is: 4.0"
         assert param_get("/operator_node", "model_file") == f"String value is: {lwork / 'model.json'}"
         t = time.monotonic()
