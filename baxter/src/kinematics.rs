@@ -15,7 +15,7 @@
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, SMatrix, Translation3, UnitQuaternion, Vector3};
 
 use crate::joints::{Arm, JointVector, JOINT_COUNT};
 
@@ -109,4 +109,58 @@ pub fn tip_pose(arm: Arm, q: &JointVector) -> Isometry3<f64> {
 /// Position of the gripper tip in the `base` frame, metres.
 pub fn tip_position(arm: Arm, q: &JointVector) -> Point3<f64> {
     tip_pose(arm, q) * Point3::origin()
+}
+
+/// The position Jacobian of the gripper tip, `J = ∂p/∂q` (3 × 7, metres per
+/// radian, in the `base` frame): column `i` is `zᵢ × (p − oᵢ)` for joint `i`
+/// turning about the unit axis `zᵢ` through the point `oᵢ` (every joint is
+/// revolute; Siciliano et al., *Robotics*, eq. 3.30). A covariance `Σ_q` of the
+/// joint angles is `J Σ_q Jᵀ` in the tip's position to first order.
+pub fn tip_position_jacobian(arm: Arm, q: &JointVector) -> SMatrix<f64, 3, JOINT_COUNT> {
+    let mut pose = mount_origin(arm).isometry();
+    let mut axes = [(Vector3::zeros(), Vector3::zeros()); JOINT_COUNT];
+    for ((origin, &angle), slot) in JOINT_ORIGINS.iter().zip(q).zip(axes.iter_mut()) {
+        pose *= origin.isometry();
+        *slot = (pose.rotation * Vector3::z(), pose.translation.vector);
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle);
+        pose *= Isometry3::from_parts(Translation3::identity(), turn);
+    }
+    let tip = (pose * Translation3::new(0.0, 0.0, TOOL_LENGTH))
+        .translation
+        .vector;
+    let mut j = SMatrix::<f64, 3, JOINT_COUNT>::zeros();
+    for (i, (axis, origin)) in axes.iter().enumerate() {
+        j.set_column(i, &axis.cross(&(tip - origin)));
+    }
+    j
+}
+
+#[cfg(test)]
+mod jacobian_tests {
+    use super::*;
+
+    // Each column against central differences of the FK (h = 1e-6 rad: the
+    // difference error is O(h²) ≈ 1e-12 m/rad, rounding O(ε/h) ≈ 1e-10).
+    #[test]
+    fn matches_finite_differences_of_the_position() {
+        let poses: [JointVector; 3] = [
+            crate::NEUTRAL,
+            [0.3, -0.2, 0.5, 1.1, -0.4, 0.9, 1.3],
+            [-0.7, 0.4, -1.2, 0.2, 1.5, -0.3, -2.0],
+        ];
+        for arm in Arm::BOTH {
+            for q in &poses {
+                let j = tip_position_jacobian(arm, q);
+                let h = 1e-6;
+                for i in 0..JOINT_COUNT {
+                    let (mut a, mut b) = (*q, *q);
+                    a[i] += h;
+                    b[i] -= h;
+                    let d = (tip_position(arm, &a) - tip_position(arm, &b)) / (2.0 * h);
+                    let err = (d - j.column(i)).norm();
+                    assert!(err < 1e-8, "{arm:?} {q:?} joint {i}: {err}");
+                }
+            }
+        }
+    }
 }

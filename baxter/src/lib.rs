@@ -8,7 +8,8 @@
 //! - [`mirror`]: mirroring joint vectors, and the same mirror as an
 //!   [`hsmm::LinearMap`] that turns a model learned on one arm into a model for the
 //!   other ([`mirror_map`]).
-//! - [`kinematics`]: the gripper tip's pose in the `base` frame.
+//! - [`kinematics`]: the gripper tip's pose in the `base` frame and its position
+//!   Jacobian.
 //!
 //! # Sources
 //! Every number comes from `shared/notes/baxter.md`: the `baxter_description` URDF
@@ -24,5 +25,5 @@ pub use joints::{
     clamp_to_limits, within_limits, Arm, Joint, JointLimits, JointVector, ParseArmError,
     SelectError, JOINT_COUNT, NEUTRAL, POSITION_LIMITS, VELOCITY_LIMITS,
 };
-pub use kinematics::{tip_pose, tip_position, FINGER_LENGTH};
+pub use kinematics::{tip_pose, tip_position, tip_position_jacobian, FINGER_LENGTH};
 pub use mirror::{mirror_joints, mirror_map, mirror_model, MirrorError, MIRROR_SIGNS};

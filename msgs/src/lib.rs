@@ -3,8 +3,8 @@
 //! model message and `hsmm::Model`.
 //!
 //! # Layout
-//! - [`builtin_interfaces`], [`std_msgs`], [`sensor_msgs`], [`trajectory_msgs`],
-//!   [`baxter_core_msgs`], [`hsmm_msgs`]: one module per ROS 2 package; each type
+//! - [`builtin_interfaces`], [`std_msgs`], [`geometry_msgs`], [`sensor_msgs`],
+//!   [`trajectory_msgs`], [`visualization_msgs`], [`baxter_core_msgs`], [`hsmm_msgs`]: one module per ROS 2 package; each type
 //!   is a serde struct whose fields follow the `.msg` file in order (CDR carries no
 //!   field names, so the order *is* the wire format) and implements
 //!   [`ros2_client::Message`] and [`RosMessage`] (its ROS type name).
@@ -21,7 +21,8 @@
 //!
 //! # Sources
 //! Message definitions: ROS 2 `builtin_interfaces`, `std_msgs`, `sensor_msgs`,
-//! `trajectory_msgs` (Humble/Jazzy, unchanged between them); Baxter SDK
+//! `trajectory_msgs` (Humble/Jazzy, unchanged between them), `geometry_msgs`,
+//! `visualization_msgs` (Jazzy: its `Marker` has the texture and mesh fields); Baxter SDK
 //! `baxter_core_msgs` (as in `baxter_common_ros2`); `msgs/hsmm_msgs/msg/`. Wire
 //! format and QoS facts: `shared/notes/ros2-wire.md`.
 
@@ -29,6 +30,7 @@ pub mod baxter_core_msgs;
 pub mod builtin_interfaces;
 pub mod context;
 pub mod convert;
+pub mod geometry_msgs;
 pub mod hsmm_msgs;
 pub mod link_check;
 mod message;
@@ -38,6 +40,7 @@ pub mod std_msgs;
 pub mod topics;
 pub mod trajectory_msgs;
 pub mod type_hash;
+pub mod visualization_msgs;
 pub mod wire;
 
 pub use baxter_core_msgs::JointCommand;
@@ -47,10 +50,12 @@ pub use context::{
     static_peers_from_env, ContextError, DomainIdError, StaticPeersError,
 };
 pub use convert::{model_to_message, ConvertError};
+pub use geometry_msgs::{Point, Pose, Quaternion, Vector3};
 pub use hsmm_msgs::{HsmmModel, RemoteStatus};
 pub use link_check::{check_stamp, HeartbeatFrame, Intent, StampError};
 pub use message::RosMessage;
-pub use sensor_msgs::JointState;
-pub use std_msgs::{Bool, Header, Int32, StdString};
+pub use sensor_msgs::{CompressedImage, JointState};
+pub use std_msgs::{Bool, ColorRGBA, Header, Int32, StdString};
 pub use trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
+pub use visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 pub use wire::{from_cdr, to_cdr, WireError};

@@ -30,3 +30,16 @@ pub struct JointState {
     pub effort: Vec<f64>,
 }
 ros_message!(JointState, "sensor_msgs", "JointState");
+
+/// `sensor_msgs/CompressedImage`: `std_msgs/Header header`, `string format`,
+/// `uint8[] data` (a part of every Jazzy `Marker`, empty there).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// Acquisition time and frame.
+    pub header: Header,
+    /// `jpeg`, `png`, ...
+    pub format: String,
+    /// The compressed bytes.
+    pub data: Vec<u8>,
+}
+ros_message!(CompressedImage, "sensor_msgs", "CompressedImage");

@@ -43,3 +43,17 @@ pub struct Int32 {
     pub data: i32,
 }
 ros_message!(Int32, "std_msgs", "Int32");
+
+/// `std_msgs/ColorRGBA`: `float32 r`, `g`, `b`, `a`, each in `[0, 1]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ColorRGBA {
+    /// Red.
+    pub r: f32,
+    /// Green.
+    pub g: f32,
+    /// Blue.
+    pub b: f32,
+    /// Opacity (0: invisible).
+    pub a: f32,
+}
+ros_message!(ColorRGBA, "std_msgs", "ColorRGBA");

@@ -69,6 +69,50 @@ const DEFINITIONS: &[(&str, &str)] = &[
         "float64[] positions\nfloat64[] velocities\nfloat64[] accelerations\n\
          float64[] effort\nbuiltin_interfaces/Duration time_from_start",
     ),
+    // Markers (Jazzy's Marker, with the texture and mesh fields of Iron on).
+    (
+        "visualization_msgs/msg/MarkerArray",
+        "visualization_msgs/Marker[] markers",
+    ),
+    (
+        "visualization_msgs/msg/Marker",
+        "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n\
+         geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n\
+         builtin_interfaces/Duration lifetime\nbool frame_locked\n\
+         geometry_msgs/Point[] points\nstd_msgs/ColorRGBA[] colors\n\
+         string texture_resource\nsensor_msgs/CompressedImage texture\n\
+         UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\n\
+         MeshFile mesh_file\nbool mesh_use_embedded_materials",
+    ),
+    (
+        "visualization_msgs/msg/UVCoordinate",
+        "float32 u\nfloat32 v",
+    ),
+    (
+        "visualization_msgs/msg/MeshFile",
+        "string filename\nuint8[] data",
+    ),
+    ("geometry_msgs/msg/Point", "float64 x\nfloat64 y\nfloat64 z"),
+    (
+        "geometry_msgs/msg/Vector3",
+        "float64 x\nfloat64 y\nfloat64 z",
+    ),
+    (
+        "geometry_msgs/msg/Quaternion",
+        "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1",
+    ),
+    (
+        "geometry_msgs/msg/Pose",
+        "Point position\nQuaternion orientation",
+    ),
+    (
+        "std_msgs/msg/ColorRGBA",
+        "float32 r\nfloat32 g\nfloat32 b\nfloat32 a",
+    ),
+    (
+        "sensor_msgs/msg/CompressedImage",
+        "std_msgs/Header header\nstring format\nuint8[] data",
+    ),
     ("std_srvs/srv/Trigger_Request", ""),
     (
         "std_srvs/srv/Trigger_Response",
@@ -497,6 +541,16 @@ mod tests {
                 "trajectory_msgs/msg/JointTrajectory",
                 "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e",
             ),
+            // Jazzy's Marker (texture and mesh fields), nested types of two
+            // packages, float32 fields, a default value (Quaternion's w 1).
+            (
+                "visualization_msgs/msg/Marker",
+                "RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0",
+            ),
+            (
+                "visualization_msgs/msg/MarkerArray",
+                "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf",
+            ),
             // An empty request: rosidl's placeholder member.
             (
                 "std_srvs/srv/Trigger_Request",
@@ -601,6 +655,16 @@ mod tests {
             JointCommand::ros_name(),
             HsmmModel::ros_name(),
             RemoteStatus::ros_name(),
+            Point::ros_name(),
+            Quaternion::ros_name(),
+            Pose::ros_name(),
+            Vector3::ros_name(),
+            ColorRGBA::ros_name(),
+            CompressedImage::ros_name(),
+            Marker::ros_name(),
+            MarkerArray::ros_name(),
+            MeshFile::ros_name(),
+            UVCoordinate::ros_name(),
         ] {
             assert!(type_hash(&name).is_ok(), "{name}");
         }
