@@ -32,6 +32,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Learn a model from a demonstrations file, online, sample by sample.
+    /// (`hsmm learn --bag FILE.mcap …`: from a ROS 2 recording instead, as
+    /// operator_node learns it live; see `hsmm-bag learn --help`.)
     Learn {
         /// `{"dt": 0.01, "dimension_names": [...], "demonstrations": [[[D numbers], ...], ...]}`
         #[arg(long)]
@@ -270,7 +272,43 @@ struct Trajectory {
     velocities: Vec<Vec<f64>>,
 }
 
+/// `hsmm learn --bag FILE.mcap …` is `hsmm-bag learn --bag FILE.mcap …`: learning
+/// from a ROS 2 recording goes through the operator node's session (the same
+/// resampling and demonstrations as live), which this crate cannot depend on
+/// (`operator_node` depends on it). Like `git` and `cargo` subcommands, the
+/// program is looked up beside this one, then on `PATH`.
+fn delegate_bag(args: &[std::ffi::OsString]) -> ExitCode {
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|exe| Some(exe.parent()?.join("hsmm-bag")))
+        .filter(|p| p.is_file());
+    let program = beside.unwrap_or_else(|| PathBuf::from("hsmm-bag"));
+    match std::process::Command::new(&program).args(args).status() {
+        Ok(status) => match status.code() {
+            Some(0) => ExitCode::SUCCESS,
+            Some(c) => ExitCode::from(u8::try_from(c).unwrap_or(1)),
+            None => ExitCode::FAILURE,
+        },
+        Err(e) => {
+            eprintln!(
+                "hsmm: error: learn --bag runs hsmm-bag, which could not be started ({e}): \
+                 build it with `cargo build -p operator_node --bin hsmm-bag`"
+            );
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if args.get(1).is_some_and(|a| a == "learn")
+        && args[2..].iter().any(|a| {
+            let a = a.to_string_lossy();
+            a == "--bag" || a.starts_with("--bag=")
+        })
+    {
+        return delegate_bag(&args[1..]);
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {

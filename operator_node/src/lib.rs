@@ -22,9 +22,12 @@
 //! - [`settings`]: the parameters and their validation into [`Settings`].
 //! - [`persist`]: the model file — load, compatibility, start-up decision, atomic
 //!   save. The only file I/O.
+//! - [`replay`]: learning from a recording (`bag::Event`s) through the same
+//!   session, for `hsmm learn --bag`.
 //! - [`warn`]: rate-limited warnings about bad input.
 
 pub mod persist;
+pub mod replay;
 pub mod resample;
 pub mod segment;
 pub mod select;
