@@ -57,6 +57,17 @@ operator_node:
       model: /hsmm/model                       # hsmm_msgs/HsmmModel, out, latched
       heartbeat: /teleop/heartbeat             # std_msgs/Header, out
       teleop_command: /teleop/command          # sensor_msgs/JointState, out
+      markers: /hsmm/markers                   # visualization_msgs/MarkerArray, out, latched
+    # Markers of every published revision for RViz/Foxglove: each state's Gaussian
+    # as an ellipsoid of the gripper tip (FK of its mean, J Sigma J^T; 2 sigma),
+    # coloured by kind (start blue, motion amber, rest/goal green), its number and
+    # mean duration, the transitions as arrows; DELETEALL before a smaller model.
+    # frame_id: Baxter's base frame; at most max_states states (the most visited)
+    # and 2*max_states arrows. The model's joints must be one arm's 7.
+    markers:
+      enabled: true
+      frame_id: base
+      max_states: 64
     # Heartbeats per second (0: none). The heartbeat stops when no joint state
     # was accepted for heartbeat_input_timeout seconds (a blind operator is
     # never reported alive; 0: beat regardless). Its frame_id is

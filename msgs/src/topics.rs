@@ -9,6 +9,12 @@ pub const JOINT_STATES: &str = "/robot/joint_states";
 pub const RIGHT_JOINT_COMMAND: &str = "/robot/limb/right/joint_command";
 /// `baxter_core_msgs/JointCommand` for the left arm ([`crate::qos::command`]).
 pub const LEFT_JOINT_COMMAND: &str = "/robot/limb/left/joint_command";
+/// `visualization_msgs/MarkerArray` of the model over the operator arm, operator →
+/// RViz ([`crate::qos::latched`]).
+pub const MODEL_MARKERS: &str = "/hsmm/markers";
+/// `visualization_msgs/MarkerArray` of the remote's plan, remote → RViz
+/// ([`crate::qos::ros_default`]).
+pub const REMOTE_MARKERS: &str = "/remote/markers";
 /// `hsmm_msgs/HsmmModel`, operator → remote ([`crate::qos::latched`]).
 pub const MODEL: &str = "/hsmm/model";
 /// `std_msgs/Header` heartbeat, operator → remote ([`crate::qos::ros_default`]).

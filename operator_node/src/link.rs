@@ -5,7 +5,8 @@
 use std::path::PathBuf;
 
 use hsmm::Model;
-use msgs::{Header, HsmmModel, JointState, Time};
+use markers::ModelMarkers;
+use msgs::{Header, HsmmModel, JointState, MarkerArray, Time};
 use operator_node::persist::{PublishGate, SaveDone, Saver};
 use operator_node::{OperatorSession, Output};
 use ros2_client::{Publisher, WriteError};
@@ -41,6 +42,55 @@ pub struct Link {
     /// The heartbeat's `frame_id` parts ([`msgs::HeartbeatFrame`]).
     session_id: String,
     model_id: String,
+    /// The model's markers, published with every model (`markers.enabled`).
+    markers: Option<Markers>,
+}
+
+/// `/hsmm/markers`: its publisher, the builder and an array that met a full
+/// send window (the newest replaces it).
+pub struct Markers {
+    publisher: Publisher<MarkerArray>,
+    builder: ModelMarkers,
+    pending: Option<MarkerArray>,
+    /// The model cannot be drawn (not one arm's joints): said once.
+    refused: bool,
+}
+
+impl Markers {
+    /// Markers built by `builder`, published on `publisher`.
+    pub fn new(publisher: Publisher<MarkerArray>, builder: ModelMarkers) -> Markers {
+        Markers {
+            publisher,
+            builder,
+            pending: None,
+            refused: false,
+        }
+    }
+
+    fn publish(&mut self, model: &Model, stamp: Time) {
+        match self.builder.build(model, stamp) {
+            Ok(array) => {
+                self.pending = Some(array);
+                self.retry();
+            }
+            Err(e) if !self.refused => {
+                self.refused = true;
+                warn!("no markers for this model: {e}");
+            }
+            Err(_) => {}
+        }
+    }
+
+    fn retry(&mut self) {
+        let Some(array) = self.pending.take() else {
+            return;
+        };
+        match self.publisher.publish(array) {
+            Ok(()) => {}
+            Err(WriteError::WouldBlock { data }) => self.pending = Some(data),
+            Err(e) => error!("cannot publish the markers: {e}"),
+        }
+    }
 }
 
 impl Link {
@@ -70,12 +120,19 @@ impl Link {
             models_sent: 0,
             session_id,
             model_id,
+            markers: None,
         }
+    }
+
+    /// Also publishes the markers of every model.
+    pub fn with_markers(mut self, markers: Markers) -> Link {
+        self.markers = Some(markers);
+        self
     }
 
     /// A model message waits for a send window (retry it soon).
     pub fn has_pending_model(&self) -> bool {
-        self.pending_model.is_some()
+        self.pending_model.is_some() || self.markers.as_ref().is_some_and(|m| m.pending.is_some())
     }
 
     /// A save is still running.
@@ -159,12 +216,18 @@ impl Link {
                 states = model.state_count(),
                 "publishing the model"
             );
+            if let Some(markers) = self.markers.as_mut() {
+                markers.publish(&model, msg.stamp);
+            }
             self.pending_model = Some(msg);
             self.retry_model();
         }
     }
 
     pub fn retry_model(&mut self) {
+        if let Some(markers) = self.markers.as_mut() {
+            markers.retry();
+        }
         let Some(msg) = self.pending_model.take() else {
             return;
         };

@@ -33,7 +33,9 @@ use clap::Parser;
 use futures::StreamExt;
 use link::{refuse_undecodable, Link};
 use msgs::qos;
-use msgs::{Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, StdString, Time};
+use msgs::{
+    Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, MarkerArray, StdString, Time,
+};
 use operator_node::persist::{self, SaveDone, Saver};
 use operator_node::{trajectory, GoalNamed, OperatorSession, Settings, Start};
 use ros2_client::{Node, Publisher};
@@ -117,6 +119,7 @@ async fn serve(
 ) -> Result<()> {
     let topics = settings.topics.clone();
     let joints = settings.joints.clone();
+    let marker_settings = settings.markers.clone();
     let model_pub: Publisher<HsmmModel> =
         publisher(node, &topics.model, non_blocking(qos::latched()))?;
     let heartbeat_pub: Publisher<Header> =
@@ -174,6 +177,14 @@ async fn serve(
         session_id[..16].to_string(),
         model_id.clone(),
     );
+    if let Some(marker_settings) = marker_settings {
+        let markers_pub: Publisher<MarkerArray> =
+            publisher(node, &topics.markers, non_blocking(qos::latched()))?;
+        link = link.with_markers(link::Markers::new(
+            markers_pub,
+            markers::ModelMarkers::new(marker_settings),
+        ));
+    }
 
     loop {
         let t = now();

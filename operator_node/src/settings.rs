@@ -77,6 +77,18 @@ pub struct Config {
     pub heartbeat_topic: String,
     #[serde(rename = "topics.teleop_command")]
     pub teleop_topic: String,
+    /// `visualization_msgs/MarkerArray` of every published revision (latched).
+    #[serde(rename = "topics.markers")]
+    pub markers_topic: String,
+    /// Markers of the model (the `markers` crate): off, none are published.
+    #[serde(rename = "markers.enabled")]
+    pub markers_enabled: bool,
+    /// `header.frame_id` of the markers: the robot's base frame.
+    #[serde(rename = "markers.frame_id")]
+    pub markers_frame_id: String,
+    /// Most states drawn (the most visited); the arrows are capped at twice this.
+    #[serde(rename = "markers.max_states")]
+    pub markers_max_states: i64,
     /// Heartbeats per second; 0: none.
     pub heartbeat_rate: f64,
     /// The heartbeat stops when no joint state was accepted for this long,
@@ -149,6 +161,10 @@ impl Default for Config {
             model_topic: msgs::topics::MODEL.into(),
             heartbeat_topic: msgs::topics::HEARTBEAT.into(),
             teleop_topic: msgs::topics::TELEOP_COMMAND.into(),
+            markers_topic: msgs::topics::MODEL_MARKERS.into(),
+            markers_enabled: true,
+            markers_frame_id: "base".into(),
+            markers_max_states: 64,
             heartbeat_rate: 20.0,
             heartbeat_input_timeout: 0.5,
             max_stamp_skew: 2.0,
@@ -196,6 +212,7 @@ pub struct Topics {
     pub model: String,
     pub heartbeat: String,
     pub teleop_command: String,
+    pub markers: String,
 }
 
 /// Automatic segmentation, in grid steps of `dt`.
@@ -241,6 +258,8 @@ pub struct Settings {
     pub segmentation: Option<Segmentation>,
     pub repeat_window_ns: u64,
     pub warn_interval_ns: u64,
+    /// `None`: no markers.
+    pub markers: Option<markers::MarkerSettings>,
 }
 
 impl Default for Settings {
@@ -374,6 +393,7 @@ impl Config {
             model: self.model_topic.clone(),
             heartbeat: self.heartbeat_topic.clone(),
             teleop_command: self.teleop_topic.clone(),
+            markers: self.markers_topic.clone(),
         };
         for (key, name) in [
             ("topics.joint_states", &topics.joint_states),
@@ -384,6 +404,7 @@ impl Config {
             ("topics.model", &topics.model),
             ("topics.heartbeat", &topics.heartbeat),
             ("topics.teleop_command", &topics.teleop_command),
+            ("topics.markers", &topics.markers),
         ] {
             check_topic(key, name)?;
         }
@@ -446,6 +467,29 @@ impl Config {
             "s",
         )?;
         let warn = non_negative("warn_interval", self.warn_interval, "s")?;
+        let markers = if self.markers_enabled {
+            if !(1..=4096).contains(&self.markers_max_states) {
+                return Err(bad(
+                    "markers.max_states",
+                    format!("{} is not between 1 and 4096", self.markers_max_states),
+                ));
+            }
+            if self.markers_frame_id.is_empty() {
+                return Err(bad(
+                    "markers.frame_id",
+                    "is empty: give the robot's base frame (Baxter: base)",
+                ));
+            }
+            let max = self.markers_max_states as usize;
+            Some(markers::MarkerSettings {
+                frame_id: self.markers_frame_id.clone(),
+                max_states: max,
+                max_arrows: 2 * max,
+                ..Default::default()
+            })
+        } else {
+            None
+        };
         Ok(Settings {
             joints: self.joints.clone(),
             dt: self.dt,
@@ -465,6 +509,7 @@ impl Config {
             segmentation,
             repeat_window_ns: nanos(repeat.min(1e9)),
             warn_interval_ns: nanos(warn.min(1e9)),
+            markers,
         })
     }
 
@@ -527,7 +572,7 @@ impl Config {
     }
 
     /// The topic names, for remapping before validation.
-    pub fn topics_mut(&mut self) -> [&mut String; 6] {
+    pub fn topics_mut(&mut self) -> [&mut String; 7] {
         [
             &mut self.joint_states_topic,
             &mut self.recording_topic,
@@ -535,6 +580,7 @@ impl Config {
             &mut self.model_topic,
             &mut self.heartbeat_topic,
             &mut self.teleop_topic,
+            &mut self.markers_topic,
         ]
     }
 }

@@ -431,6 +431,41 @@ def check_pub_demonstrations(op, demos, work, already=0):
     return model
 
 
+def check_markers(peer, op, demos, work):
+    """An rclpy subscriber (latched QoS) receives `/hsmm/markers` of the model in the
+    file: one ellipsoid per state at the forward kinematics of its mean (the tests'
+    own Python FK, `world.kinematics`, 1e-9 m), in frame `base`, and its labels."""
+    from world import kinematics
+    path = Path(work) / "model.json"
+    if not path.exists():  # run alone (-k markers): learn one demonstration first
+        publish_demo(demos[0].q)
+        wait_until(lambda: op.lines("demonstration learned"), 30, "a demonstration")
+        wait_until(path.exists, 10, "the model file")
+    time.sleep(0.5)
+    model = json.loads(path.read_text())
+    k = len(model["priors"])
+
+    def states(a):
+        return [m for m in a.markers if m.ns == "hsmm/states"]
+
+    wait_until(lambda: any(len(states(a)) == k for a in peer.markers()), 30,
+               f"a MarkerArray with {k} ellipsoids")
+    a = [a for a in peer.markers() if len(states(a)) == k][-1]
+    for m in states(a):
+        assert m.header.frame_id == "base" and m.type == 2, m
+        q = model["means"][m.id]
+        want = kinematics.fk(q, "left")
+        got = (m.pose.position.x, m.pose.position.y, m.pose.position.z)
+        err = max(abs(g - w) for g, w in zip(got, want))
+        assert err < 1e-9, (m.id, got, want)
+        assert min(m.scale.x, m.scale.y, m.scale.z) > 0, m.scale
+    labels = [m for m in a.markers if m.ns == "hsmm/labels"]
+    assert len(labels) == k and all(m.text.startswith(f"{m.id} ") for m in labels), labels
+    arrows = [m for m in a.markers if m.ns == "hsmm/transitions"]
+    print(f"     /hsmm/markers by rclpy: {k} ellipsoids at FK(mean), {len(arrows)} arrows, "
+          f"{len(a.markers)} markers")
+
+
 def check_late_joiner(work):
     """A late `ros2 topic echo --once` gets the latched model: the node's file."""
     model = json.loads((Path(work) / "model.json").read_text())
@@ -607,6 +642,11 @@ class Peer:
                               durability=DurabilityPolicy.VOLATILE)
         self.node.create_subscription(Log, "/rosout", self._log, latched)
         self.node.create_subscription(RemoteStatus, "/remote/status", self._status, reliable)
+        from visualization_msgs.msg import MarkerArray
+        self.marker_arrays = []
+        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(MarkerArray, "/hsmm/markers", self._markers, latest)
         self.left = self.node.create_publisher(JointCommand, "/robot/limb/left/joint_command",
                                                reliable)
         self.JointCommand = JointCommand
@@ -622,6 +662,14 @@ class Peer:
     def _status(self, m):
         with self.lock:
             self.statuses.append((time.monotonic(), m))
+
+    def _markers(self, m):
+        with self.lock:
+            self.marker_arrays.append(m)
+
+    def markers(self):
+        with self.lock:
+            return list(self.marker_arrays)
 
     def rosout(self):
         with self.lock:
@@ -964,6 +1012,8 @@ def main():
                    op, demos, work, 1)
         tier.check("late joiner ros2 topic echo --once /hsmm/model (newest of 3 revisions)",
                    check_late_joiner, work)
+        tier.check("rclpy receives /hsmm/markers (ellipsoids at FK of the means)",
+                   check_markers, peer, op, demos, work)
         tier.check("ros2 param list/get/describe", check_param_list_get_describe)
         tier.check("ros2 param set: dynamic applied, read-only and invalid refused",
                    check_param_set)
