@@ -3,7 +3,7 @@
 //! operator node would have received live.
 //!
 //! # Layout
-//! - [`read`]: the whole file checked and decoded, or an error naming the
+//! - [`mod@read`]: the whole file checked and decoded, or an error naming the
 //!   channel or the byte offset of what is wrong; nothing half-read.
 //!
 //! # What is read

@@ -96,6 +96,8 @@ impl Marker {
     pub const SPHERE_LIST: i32 = 7;
     /// Text that always faces the viewer.
     pub const TEXT_VIEW_FACING: i32 = 9;
+    /// A mesh from `mesh_resource` or `mesh_file`.
+    pub const MESH_RESOURCE: i32 = 10;
     /// Add or replace.
     pub const ADD: i32 = 0;
     /// Remove the marker `(ns, id)`.
