@@ -26,6 +26,8 @@
 //!   session, for `hsmm learn --bag`.
 //! - [`warn`]: rate-limited warnings about bad input.
 
+#![warn(missing_docs)]
+
 pub mod persist;
 pub mod replay;
 pub mod resample;

@@ -50,7 +50,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = rosnode::split_args(std::env::args())?;
     let cli = cli::Cli::parse_from(own);
-    rosnode::init_tracing(ros.log_level.as_deref()).map_err(|e| anyhow!(e))?;
+    rosnode::init_tracing(&ros.log_levels(NODE_NAME)).map_err(|e| anyhow!(e))?;
     let node_name = ros.node_name.clone().unwrap_or_else(|| NODE_NAME.into());
     let (config, settings) = cli::parameters(&cli, &ros, &node_name)?;
     if cli.print_parameters {
@@ -85,8 +85,9 @@ fn run() -> Result<()> {
         Box::new(|p: &rosnode::Parameters| ros_services::validate(p).map(|_| ())),
         ros_services::TRIGGERS,
     )?;
+    // No ros2-client spinner: our parameter services need none, and its /clock
+    // reader would be listed under no node (`_NODE_NAME_UNKNOWN_`).
     let result = runtime.block_on(async {
-        let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
         let work = serve(
             &mut node,
             settings,
@@ -264,6 +265,7 @@ async fn serve(
     }
 
     info!("shutting down");
+    let models_before = link.models_sent();
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {
         link.handle(out, session.intent());
@@ -284,7 +286,12 @@ async fn serve(
         tokio::time::sleep(RETRY).await;
         link.retry_model();
     }
-    tokio::time::sleep(Duration::from_millis(200)).await;
+    // A model written during shutdown: a moment for repairs before its writer
+    // goes. Otherwise none (shutdown within 0.5 s: rosnode::shut_down takes
+    // 0.2-0.3 s).
+    if link.models_sent() > models_before || link.has_pending_model() {
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
     let s = session.stats();
     info!(
         demonstrations = s.demonstrations,

@@ -156,7 +156,9 @@ where
 /// re-reads its settings from).
 #[derive(Debug, Clone)]
 pub struct Applied {
+    /// The parameters changed, in order.
     pub changes: Vec<Change>,
+    /// All parameters after the changes.
     pub parameters: Parameters,
 }
 
@@ -266,14 +268,14 @@ impl<'v> ParamService<'v> {
                 Some(r) = set.next() => if let Some((id, req)) = ok(r) {
                     let mut applied = Vec::new();
                     let results = self.table.set_each(&req.parameter, &mut *self.validate, &mut applied);
-                    log_results(&req, results.iter());
+                    log_results(&req, &results);
                     notify(&self.changes, &self.table, applied);
                     set_r.reply(id, SetParametersResponse { results });
                 },
                 Some(r) = atomic.next() => if let Some((id, req)) = ok(r) {
                     let mut applied = Vec::new();
                     let result = self.table.set_atomically(&req.parameter, &mut *self.validate, &mut applied);
-                    log_results(&req, std::iter::once(&result));
+                    log_results(&req, std::slice::from_ref(&result));
                     notify(&self.changes, &self.table, applied);
                     atomic_r.reply(id, SetParametersAtomicallyResponse { result });
                 },
@@ -301,19 +303,117 @@ fn notify(tx: &mpsc::UnboundedSender<Applied>, table: &ParamTable, changes: Vec<
     }
 }
 
-fn log_results<'a>(
+/// One log line for one set call (`ros2 param set` is one call, `ros2 param
+/// load` another, with every parameter of the file): which parameters were set
+/// (info) or, when any was refused, which and why (warn). `results` has one
+/// entry per parameter (`set_parameters`) or one for all (`..._atomically`).
+fn log_results(
     req: &SetParametersRequest,
-    results: impl Iterator<Item = &'a ros2_client::parameters::raw::SetParametersResult>,
+    results: &[ros2_client::parameters::raw::SetParametersResult],
 ) {
     let names: Vec<&str> = req.parameter.iter().map(|p| p.name.as_str()).collect();
-    for r in results {
-        if r.successful {
-            info!(parameters = ?names, "parameters set");
-        } else {
+    if let Some(line) = set_call_line(&names, results) {
+        match line {
+            SetLine::Set(text) => info!("{text}"),
             // About the user's input: they asked for it.
-            warn!(parameters = ?names, "parameter change refused: {}", r.reason);
+            SetLine::Refused(text) => warn!("{text}"),
         }
     }
+}
+
+/// The line of [`log_results`].
+#[derive(Debug, PartialEq)]
+enum SetLine {
+    Set(String),
+    Refused(String),
+}
+
+/// Names listed in a line, at most; the rest counted.
+const NAMES_IN_LINE: usize = 8;
+
+fn name_list(names: &[&str]) -> String {
+    let mut text = names
+        .iter()
+        .take(NAMES_IN_LINE)
+        .copied()
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > NAMES_IN_LINE {
+        text.push_str(&format!(" and {} more", names.len() - NAMES_IN_LINE));
+    }
+    text
+}
+
+fn set_call_line(
+    names: &[&str],
+    results: &[ros2_client::parameters::raw::SetParametersResult],
+) -> Option<SetLine> {
+    if names.is_empty() {
+        return None;
+    }
+    if results.len() == 1 && names.len() > 1 {
+        // set_parameters_atomically: all or none.
+        let r = &results[0];
+        let n = names.len();
+        return Some(if r.successful {
+            SetLine::Set(format!(
+                "{n} parameters set atomically: {}",
+                name_list(names)
+            ))
+        } else {
+            SetLine::Refused(format!(
+                "{n} parameters refused atomically ({}): {}",
+                name_list(names),
+                r.reason
+            ))
+        });
+    }
+    let set: Vec<&str> = names
+        .iter()
+        .zip(results)
+        .filter(|(_, r)| r.successful)
+        .map(|(n, _)| *n)
+        .collect();
+    let set_text = match set.len() {
+        0 => String::new(),
+        1 => format!("parameter set: {}", set[0]),
+        n => format!("{n} parameters set: {}", name_list(&set)),
+    };
+    // Refusals grouped by reason (the parameter's own name in it as `<name>`):
+    // a file of read-only parameters gives one reason, not one per parameter.
+    let mut groups: Vec<(String, Vec<&str>)> = Vec::new();
+    let mut refused = 0;
+    for (n, r) in names.iter().zip(results).filter(|(_, r)| !r.successful) {
+        refused += 1;
+        let reason = r.reason.replace(n, "<name>");
+        match groups.iter_mut().find(|(g, _)| *g == reason) {
+            Some((_, members)) => members.push(n),
+            None => groups.push((reason, vec![n])),
+        }
+    }
+    if refused == 0 {
+        return Some(SetLine::Set(set_text));
+    }
+    let shown: Vec<String> = groups
+        .iter()
+        .take(NAMES_IN_LINE)
+        .map(|(reason, members)| format!("{} ({reason})", name_list(members)))
+        .collect();
+    let mut text = format!(
+        "{refused} parameter change{} refused: {}",
+        if refused == 1 { "" } else { "s" },
+        shown.join("; ")
+    );
+    if groups.len() > NAMES_IN_LINE {
+        text.push_str(&format!(
+            "; and {} other reasons",
+            groups.len() - NAMES_IN_LINE
+        ));
+    }
+    if !set_text.is_empty() {
+        text = format!("{text}; {set_text}");
+    }
+    Some(SetLine::Refused(text))
 }
 
 fn ok<T>(r: ros2_client::ReadResult<(RmwRequestId, T)>) -> Option<(RmwRequestId, T)> {
@@ -346,7 +446,9 @@ impl Message for TriggerRequest {}
 /// `std_srvs/srv/Trigger` response.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TriggerResponse {
+    /// Whether the call did what it was asked.
     pub success: bool,
+    /// One line saying what was done, or why not.
     pub message: String,
 }
 impl Message for TriggerResponse {}
@@ -355,6 +457,7 @@ impl Message for TriggerResponse {}
 /// answer with.
 #[derive(Debug)]
 pub struct TriggerCall {
+    /// Index of the service in the names given to [`Triggers`].
     pub index: usize,
     id: RmwRequestId,
 }
@@ -447,5 +550,73 @@ impl Triggers {
                 p.resent < RESEND_AFTER.len()
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros2_client::parameters::raw::SetParametersResult;
+
+    fn ok() -> SetParametersResult {
+        SetParametersResult {
+            successful: true,
+            reason: String::new(),
+        }
+    }
+
+    fn no(why: &str) -> SetParametersResult {
+        SetParametersResult {
+            successful: false,
+            reason: why.to_string(),
+        }
+    }
+
+    #[test]
+    fn one_line_per_set_call() {
+        // A `ros2 param load` of 38 parameters: one line, 8 names and a count.
+        let names: Vec<String> = (0..38).map(|i| format!("p{i}")).collect();
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let results = vec![ok(); 38];
+        let Some(SetLine::Set(line)) = set_call_line(&refs, &results) else {
+            panic!("not a set line");
+        };
+        assert_eq!(
+            line,
+            "38 parameters set: p0, p1, p2, p3, p4, p5, p6, p7 and 30 more"
+        );
+        assert!(line.len() < 120, "{line}");
+        assert_eq!(
+            set_call_line(&["lambda"], &[ok()]),
+            Some(SetLine::Set("parameter set: lambda".into()))
+        );
+        // Refusals: which and why, in the same line as what was set.
+        assert_eq!(
+            set_call_line(&["a", "lambda", "b"], &[ok(), no("read-only"), ok()]),
+            Some(SetLine::Refused(
+                "1 parameter change refused: lambda (read-only); 2 parameters set: a, b".into()
+            ))
+        );
+        // The same reason once for all it refused, other reasons apart.
+        let ro = |n: &str| no(&format!("parameter {n} is read-only: restart"));
+        assert_eq!(
+            set_call_line(
+                &["seed", "x", "fresh", "rate"],
+                &[ro("seed"), ok(), ro("fresh"), no("rate: -1 is negative")]
+            ),
+            Some(SetLine::Refused(
+                "3 parameter changes refused: seed, fresh (parameter <name> is read-only: \
+                 restart); rate (<name>: -1 is negative); parameter set: x"
+                    .into()
+            ))
+        );
+        // Atomically: one result for all.
+        assert_eq!(
+            set_call_line(&["a", "b"], &[no("b: not a number")]),
+            Some(SetLine::Refused(
+                "2 parameters refused atomically (a, b): b: not a number".into()
+            ))
+        );
+        assert_eq!(set_call_line(&[], &[]), None);
     }
 }
