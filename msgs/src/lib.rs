@@ -4,7 +4,9 @@
 //!
 //! # Layout
 //! - [`builtin_interfaces`], [`std_msgs`], [`sensor_msgs`], [`trajectory_msgs`],
-//!   [`baxter_core_msgs`], [`hsmm_msgs`]: one module per ROS 2 package; each type
+//!   [`geometry_msgs`], [`tf2_msgs`] (with the conversion to the `tf` crate's
+//!   buffer input), [`baxter_core_msgs`], [`hsmm_msgs`]: one module per ROS 2
+//!   package; each type
 //!   is a serde struct whose fields follow the `.msg` file in order (CDR carries no
 //!   field names, so the order *is* the wire format) and implements
 //!   [`ros2_client::Message`] and [`RosMessage`] (its ROS type name).
@@ -29,12 +31,14 @@ pub mod baxter_core_msgs;
 pub mod builtin_interfaces;
 pub mod context;
 pub mod convert;
+pub mod geometry_msgs;
 pub mod hsmm_msgs;
 pub mod link_check;
 mod message;
 pub mod qos;
 pub mod sensor_msgs;
 pub mod std_msgs;
+pub mod tf2_msgs;
 pub mod topics;
 pub mod trajectory_msgs;
 pub mod type_hash;
@@ -47,10 +51,12 @@ pub use context::{
     static_peers_from_env, ContextError, DomainIdError, StaticPeersError,
 };
 pub use convert::{model_to_message, ConvertError};
+pub use geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
 pub use hsmm_msgs::{HsmmModel, RemoteStatus};
 pub use link_check::{check_stamp, HeartbeatFrame, Intent, StampError};
 pub use message::RosMessage;
 pub use sensor_msgs::JointState;
 pub use std_msgs::{Bool, Header, Int32, StdString};
+pub use tf2_msgs::TFMessage;
 pub use trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
 pub use wire::{from_cdr, to_cdr, WireError};

@@ -38,3 +38,9 @@ pub const OPERATOR_GOAL_NAME: &str = "/operator/goal_name";
 pub const GOAL_NAME: &str = "/remote/goal_name";
 /// `hsmm_msgs/RemoteStatus`, remote → anyone ([`crate::qos::ros_default`]).
 pub const REMOTE_STATUS: &str = "/remote/status";
+/// `tf2_msgs/TFMessage`, dynamic transforms (e.g. a perception node's panel pose),
+/// anyone → both nodes (tf2_ros: reliable, volatile, depth 100).
+pub const TF: &str = "/tf";
+/// `tf2_msgs/TFMessage`, static transforms (tf2_ros: reliable, transient-local;
+/// a late subscriber gets every static broadcaster's last message).
+pub const TF_STATIC: &str = "/tf_static";

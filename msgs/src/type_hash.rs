@@ -52,6 +52,26 @@ const DEFINITIONS: &[(&str, &str)] = &[
         "std_msgs/msg/Header",
         "builtin_interfaces/Time stamp\nstring frame_id",
     ),
+    (
+        "geometry_msgs/msg/Vector3",
+        "float64 x\nfloat64 y\nfloat64 z",
+    ),
+    (
+        "geometry_msgs/msg/Quaternion",
+        "float64 x\nfloat64 y\nfloat64 z\nfloat64 w",
+    ),
+    (
+        "geometry_msgs/msg/Transform",
+        "Vector3 translation\nQuaternion rotation",
+    ),
+    (
+        "geometry_msgs/msg/TransformStamped",
+        "std_msgs/Header header\nstring child_frame_id\nTransform transform",
+    ),
+    (
+        "tf2_msgs/msg/TFMessage",
+        "geometry_msgs/TransformStamped[] transforms",
+    ),
     ("std_msgs/msg/Bool", "bool data"),
     ("std_msgs/msg/Int32", "int32 data"),
     ("std_msgs/msg/String", "string data"),
@@ -493,6 +513,19 @@ mod tests {
                 "sensor_msgs/msg/JointState",
                 "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e",
             ),
+            // tf (issue 21), from Jazzy's tf2_msgs/msg/TFMessage.json.
+            (
+                "tf2_msgs/msg/TFMessage",
+                "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+            ),
+            (
+                "geometry_msgs/msg/TransformStamped",
+                "RIHS01_0a241f87d04668d94099cbb5ba11691d5ad32c2f29682e4eb5653424bd275206",
+            ),
+            (
+                "geometry_msgs/msg/Quaternion",
+                "RIHS01_8a765f66778c8ff7c8ab94afcc590a2ed5325a1d9a076ffff38fbce36f458684",
+            ),
             (
                 "trajectory_msgs/msg/JointTrajectory",
                 "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e",
@@ -601,6 +634,11 @@ mod tests {
             JointCommand::ros_name(),
             HsmmModel::ros_name(),
             RemoteStatus::ros_name(),
+            TFMessage::ros_name(),
+            TransformStamped::ros_name(),
+            Transform::ros_name(),
+            Vector3::ros_name(),
+            Quaternion::ros_name(),
         ] {
             assert!(type_hash(&name).is_ok(), "{name}");
         }

@@ -1,0 +1,1 @@
+//! A serial arm's kinematics from its URDF (filled in by the next commit).
