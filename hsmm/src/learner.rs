@@ -189,6 +189,23 @@ pub struct OnlineLearner {
     /// The kind of the previous sample of this demonstration (`None` before its
     /// first sample).
     previous_kind: Option<StateKind>,
+    /// `P`: the sample is `P` equal blocks (one per task frame, [`crate::task`]),
+    /// and the distance of a sample to a state is the smallest of the blocks'
+    /// distances; `1`: the plain Euclidean distance of Algorithm 1.
+    blocks: usize,
+}
+
+/// `‖a − b‖²`, or with `blocks > 1` the smallest over the `blocks` equal parts
+/// of `a` and `b` of the part's squared distance ([`crate::task`]).
+fn distance2(a: &[f64], b: &[f64], blocks: usize) -> f64 {
+    if blocks <= 1 {
+        return a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    }
+    let d = a.len() / blocks;
+    a.chunks(d)
+        .zip(b.chunks(d))
+        .map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>())
+        .fold(f64::INFINITY, f64::min)
 }
 
 impl OnlineLearner {
@@ -221,7 +238,16 @@ impl OnlineLearner {
             rest: params.rest.map(|r| RestDetector::new(r, dt, d)),
             progress: 0.0,
             previous_kind: None,
+            blocks: 1,
         })
+    }
+
+    /// Samples are `blocks` equal parts (task frames); a sample's distance to a
+    /// state is the smallest part's ([`crate::task`]). The dimension must divide.
+    pub(crate) fn with_frame_blocks(mut self, blocks: usize) -> Self {
+        debug_assert!(blocks >= 1 && self.dimension_names.len() % blocks == 0);
+        self.blocks = blocks.max(1);
+        self
     }
 
     /// Turns online merging on or off from now on (rest-aware learning only; no
@@ -570,7 +596,15 @@ impl OnlineLearner {
             {
                 continue;
             }
-            let mut d2 = (&s.mean - &self.states[q].mean).norm_squared();
+            let mut d2 = if self.blocks <= 1 {
+                (&s.mean - &self.states[q].mean).norm_squared()
+            } else {
+                distance2(
+                    s.mean.as_slice(),
+                    self.states[q].mean.as_slice(),
+                    self.blocks,
+                )
+            };
             if kind == StateKind::Motion && rest.progress() {
                 let t = rest.progress_beta * (s.progress_mean - self.states[q].progress_mean);
                 d2 += t * t;
@@ -682,12 +716,7 @@ impl OnlineLearner {
             if kind.is_some_and(|k| k != s.kind) {
                 continue;
             }
-            let mut d2: f64 = s
-                .mean
-                .iter()
-                .zip(x)
-                .map(|(m, xi)| (xi - m) * (xi - m))
-                .sum();
+            let mut d2 = distance2(x, s.mean.as_slice(), self.blocks);
             if let (Some(p), StateKind::Motion) = (progress, s.kind) {
                 let t = beta * (p - s.progress_mean);
                 d2 += t * t;

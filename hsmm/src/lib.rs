@@ -28,6 +28,8 @@
 //!   data log-likelihood of a model; [`hmm`]: Baum–Welch for a Gaussian HMM (the
 //!   special case checked against hmmlearn); [`gaussian`]: the Gaussian pieces
 //!   both share (log-densities, regularised M-step, k-means++).
+//! - [`task`]: the task-parameterised HSMM (TP-HSMM): frames `(A_j, b_j)`, the
+//!   online learner on frame-local data, the product of Gaussians in new frames.
 //! - [`compare`]: two models of the same data side by side (Hungarian matching).
 
 pub mod bounds;
@@ -46,6 +48,7 @@ pub mod map;
 pub mod model;
 pub mod rest;
 pub mod structure;
+pub mod task;
 
 pub use bounds::Limits;
 pub use compare::{compare, Comparison};
@@ -60,3 +63,4 @@ pub use lqr::{Gains, LqrSettings, Rollout, Tracker};
 pub use map::LinearMap;
 pub use model::{LearningStatistics, Model, RestStatistics};
 pub use rest::{RestDetector, RestParams, StateKind};
+pub use task::{product_of_gaussians, Frame, TpError, TpLearner, TpModel};
