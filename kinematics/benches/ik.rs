@@ -62,14 +62,22 @@ fn bench(c: &mut Criterion) {
     c.bench_function("ik solve position+axis (from neutral)", |b| {
         b.iter(|| {
             i = (i + 1) % TARGETS;
-            black_box(chain.solve(&targets[i].0, &NEUTRAL, &NEUTRAL, &settings).unwrap())
+            black_box(
+                chain
+                    .solve(&targets[i].0, &NEUTRAL, &NEUTRAL, &settings)
+                    .unwrap(),
+            )
         })
     });
     let q = NEUTRAL.to_vec();
     c.bench_function("ik step position+axis (one control tick)", |b| {
         b.iter(|| {
             i = (i + 1) % TARGETS;
-            black_box(chain.ik_step(&targets[i].0, &q, &NEUTRAL, &settings).unwrap())
+            black_box(
+                chain
+                    .ik_step(&targets[i].0, &q, &NEUTRAL, &settings)
+                    .unwrap(),
+            )
         })
     });
 }

@@ -21,7 +21,9 @@ pub enum KinematicsError {
         robot: String,
     },
     /// The tip is not below the base in the URDF's tree.
-    #[error("link {tip:?} is not below link {base:?} in the URDF: no chain from the one to the other")]
+    #[error(
+        "link {tip:?} is not below link {base:?} in the URDF: no chain from the one to the other"
+    )]
     NotConnected {
         /// The base link.
         base: String,
@@ -159,7 +161,10 @@ pub struct Chain {
 fn origin(joint: &urdf_rs::Joint) -> Result<Isometry3<f64>, KinematicsError> {
     let [x, y, z] = joint.origin.xyz.0;
     let [roll, pitch, yaw] = joint.origin.rpy.0;
-    for (what, v) in [("origin xyz", [x, y, z]), ("origin rpy", [roll, pitch, yaw])] {
+    for (what, v) in [
+        ("origin xyz", [x, y, z]),
+        ("origin rpy", [roll, pitch, yaw]),
+    ] {
         if v.iter().any(|c| !c.is_finite()) {
             return Err(KinematicsError::NotFiniteOrigin {
                 joint: joint.name.clone(),
@@ -197,11 +202,10 @@ impl Chain {
     ) -> Result<Self, KinematicsError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| KinematicsError::Urdf(format!("{}: {e}", path.display())))?;
-        Self::from_urdf_str(&text, base, tip)
-            .map_err(|e| match e {
-                KinematicsError::Urdf(m) => KinematicsError::Urdf(format!("{}: {m}", path.display())),
-                other => other,
-            })
+        Self::from_urdf_str(&text, base, tip).map_err(|e| match e {
+            KinematicsError::Urdf(m) => KinematicsError::Urdf(format!("{}: {m}", path.display())),
+            other => other,
+        })
     }
 
     /// The chain from `base` to `tip` of a parsed URDF: walks up from `tip`
@@ -211,7 +215,11 @@ impl Chain {
     /// [`KinematicsError::UnknownLink`], [`KinematicsError::NotConnected`],
     /// [`KinematicsError::UnsupportedJoint`], [`KinematicsError::BadAxis`],
     /// [`KinematicsError::BadLimits`], [`KinematicsError::NoJoints`].
-    pub fn from_robot(robot: &urdf_rs::Robot, base: &str, tip: &str) -> Result<Self, KinematicsError> {
+    pub fn from_robot(
+        robot: &urdf_rs::Robot,
+        base: &str,
+        tip: &str,
+    ) -> Result<Self, KinematicsError> {
         for link in [base, tip] {
             if !robot.links.iter().any(|l| l.name == link) {
                 return Err(KinematicsError::UnknownLink {
@@ -229,10 +237,12 @@ impl Chain {
         let mut path = Vec::new();
         let mut link = tip;
         while link != base {
-            let joint = parent_joint.get(link).ok_or_else(|| KinematicsError::NotConnected {
-                base: base.to_string(),
-                tip: tip.to_string(),
-            })?;
+            let joint = parent_joint
+                .get(link)
+                .ok_or_else(|| KinematicsError::NotConnected {
+                    base: base.to_string(),
+                    tip: tip.to_string(),
+                })?;
             if path.len() > robot.joints.len() {
                 // A loop in a malformed URDF.
                 return Err(KinematicsError::NotConnected {

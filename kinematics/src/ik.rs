@@ -88,14 +88,24 @@ impl IkSettings {
                 (0.0..=1.0).contains(&self.null_gain),
                 "in [0, 1]",
             ),
-            ("max_joint_step", self.max_joint_step, self.max_joint_step > 0.0, positive),
+            (
+                "max_joint_step",
+                self.max_joint_step,
+                self.max_joint_step > 0.0,
+                positive,
+            ),
             (
                 "max_position_step",
                 self.max_position_step,
                 self.max_position_step > 0.0,
                 positive,
             ),
-            ("max_angle_step", self.max_angle_step, self.max_angle_step > 0.0, positive),
+            (
+                "max_angle_step",
+                self.max_angle_step,
+                self.max_angle_step > 0.0,
+                positive,
+            ),
             (
                 "max_iterations",
                 self.max_iterations as f64,
@@ -162,7 +172,11 @@ fn rotation_between(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
         Vector3::zeros()
     } else {
         // Opposite: any axis perpendicular to a.
-        let p = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let p = if a.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         a.cross(&p).normalize() * std::f64::consts::PI
     }
 }
@@ -199,12 +213,7 @@ impl Target {
         }
     }
 
-    fn error(
-        &self,
-        tool: &Isometry3<f64>,
-        jac: &DMatrix<f64>,
-        settings: &IkSettings,
-    ) -> TaskError {
+    fn error(&self, tool: &Isometry3<f64>, jac: &DMatrix<f64>, settings: &IkSettings) -> TaskError {
         let p = tool.translation.vector;
         let n = jac.ncols();
         let linear = jac.rows(0, 3);
@@ -213,7 +222,9 @@ impl Target {
             Target::Position(target) => {
                 let dp = target.coords - p;
                 TaskError {
-                    e: DVector::from_column_slice(clamp_norm(dp, settings.max_position_step).as_slice()),
+                    e: DVector::from_column_slice(
+                        clamp_norm(dp, settings.max_position_step).as_slice(),
+                    ),
                     rows: linear.into_owned(),
                     position_error: dp.norm(),
                     angle_error: 0.0,
@@ -225,7 +236,11 @@ impl Target {
                 let w = rotation_between(&a, axis);
                 // Two directions perpendicular to the tool axis: a turn about the
                 // axis itself does not move it and is left to the null space.
-                let u = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+                let u = if a.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
                 let u = a.cross(&u).normalize();
                 let v = a.cross(&u);
                 let w = clamp_norm(w, settings.max_angle_step);
@@ -420,7 +435,7 @@ fn null_projector(j: &DMatrix<f64>) -> DMatrix<f64> {
     for (k, &l) in eig.eigenvalues.iter().enumerate() {
         if l > top * 1e-18 && l > 0.0 {
             let v = eig.eigenvectors.column(k);
-            p -= &v * v.transpose();
+            p -= v * v.transpose();
         }
     }
     p

@@ -13,7 +13,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn random_q(chain: &Chain, rng: &mut impl Rng) -> Vec<f64> {
-    chain.joints().iter().map(|j| rng.random_range(j.lower..=j.upper)).collect()
+    chain
+        .joints()
+        .iter()
+        .map(|j| rng.random_range(j.lower..=j.upper))
+        .collect()
 }
 
 #[test]
@@ -65,7 +69,12 @@ fn jacobian_matches_finite_differences() {
             // Angular velocity: log(R(q+h) R(q−h)ᵀ) / 2h, in the base frame.
             let w = (p.rotation * m.rotation.inverse()).scaled_axis() / (2.0 * h);
             for r in 0..3 {
-                assert!((jac[(r, i)] - v[r]).abs() < 1e-7, "linear {r},{i}: {} vs {}", jac[(r, i)], v[r]);
+                assert!(
+                    (jac[(r, i)] - v[r]).abs() < 1e-7,
+                    "linear {r},{i}: {} vs {}",
+                    jac[(r, i)],
+                    v[r]
+                );
                 assert!((jac[(3 + r, i)] - w[r]).abs() < 1e-7, "angular {r},{i}");
             }
         }
@@ -80,25 +89,54 @@ fn bad_urdfs_and_calls_are_named() {
     assert_eq!(err.to_string(), "URDF of robot \"baxter\" has no link \"right_finger\" (check the base/tip link parameters)");
     let err = Chain::from_urdf_str(&urdf, "left_hand", "right_gripper").unwrap_err();
     assert!(matches!(err, KinematicsError::NotConnected { .. }), "{err}");
-    assert!(matches!(Chain::from_urdf_str("<robot", "a", "b"), Err(KinematicsError::Urdf(_))));
+    assert!(matches!(
+        Chain::from_urdf_str("<robot", "a", "b"),
+        Err(KinematicsError::Urdf(_))
+    ));
     let err = Chain::from_urdf_str(&urdf, "right_hand", "right_gripper").unwrap_err();
     assert!(matches!(err, KinematicsError::NoJoints { .. }), "{err}");
-    let floating = urdf.replacen(r#"name="right_s1" type="revolute""#, r#"name="right_s1" type="floating""#, 1);
+    let floating = urdf.replacen(
+        r#"name="right_s1" type="revolute""#,
+        r#"name="right_s1" type="floating""#,
+        1,
+    );
     let err = Chain::from_urdf_str(&floating, "base", "right_gripper").unwrap_err();
-    assert!(err.to_string().contains("joint \"right_s1\" is floating"), "{err}");
+    assert!(
+        err.to_string().contains("joint \"right_s1\" is floating"),
+        "{err}"
+    );
     let zero_axis = urdf.replacen(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 0"/>"#, 1);
     assert!(matches!(
         Chain::from_urdf_str(&zero_axis, "base", "left_gripper"),
         Err(KinematicsError::BadAxis { ref joint, .. }) if joint == "left_s0"
     ));
     let chain = baxter_chain(Arm::Right);
-    assert!(matches!(chain.forward(&[0.0; 6]), Err(KinematicsError::WrongJointCount { expected: 7, found: 6 })));
-    let err = chain.forward(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap_err();
-    assert!(err.to_string().contains("right_s1"), "{err}");
-    let bad = IkSettings { null_gain: 2.0, ..Default::default() };
     assert!(matches!(
-        chain.solve(&Target::Position(nalgebra::Point3::origin()), &NEUTRAL, &NEUTRAL, &bad),
-        Err(KinematicsError::BadSetting { name: "null_gain", .. })
+        chain.forward(&[0.0; 6]),
+        Err(KinematicsError::WrongJointCount {
+            expected: 7,
+            found: 6
+        })
+    ));
+    let err = chain
+        .forward(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .unwrap_err();
+    assert!(err.to_string().contains("right_s1"), "{err}");
+    let bad = IkSettings {
+        null_gain: 2.0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        chain.solve(
+            &Target::Position(nalgebra::Point3::origin()),
+            &NEUTRAL,
+            &NEUTRAL,
+            &bad
+        ),
+        Err(KinematicsError::BadSetting {
+            name: "null_gain",
+            ..
+        })
     ));
 }
 
@@ -148,17 +186,38 @@ fn null_space_pulls_toward_rest_without_moving_the_tool() {
     let axis = Unit::new_normalize(goal.rotation * Vector3::z());
     let target = Target::PositionAxis { position, axis };
     // From a start with the same tip: only the null space can move it to rest.
-    let start = chain.solve(&target, &[0.3, -0.4, 0.5, 1.0, -0.5, 1.0, 0.4], &[0.3, -0.4, 0.5, 1.0, -0.5, 1.0, 0.4], &IkSettings::default()).unwrap();
+    let start = chain
+        .solve(
+            &target,
+            &[0.3, -0.4, 0.5, 1.0, -0.5, 1.0, 0.4],
+            &[0.3, -0.4, 0.5, 1.0, -0.5, 1.0, 0.4],
+            &IkSettings::default(),
+        )
+        .unwrap();
     assert!(start.converged);
-    let dist = |q: &[f64]| q.iter().zip(NEUTRAL).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+    let dist = |q: &[f64]| {
+        q.iter()
+            .zip(NEUTRAL)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
     let mut q = start.q.clone();
-    let settings = IkSettings { null_gain: 0.2, ..Default::default() };
+    let settings = IkSettings {
+        null_gain: 0.2,
+        ..Default::default()
+    };
     for _ in 0..400 {
         q = chain.ik_step(&target, &q, &NEUTRAL, &settings).unwrap();
     }
     let (p, a) = chain.task_error(&target, &q).unwrap();
     assert!(p < 1e-4 && a < 1e-3, "{p} {a}");
-    assert!(dist(&q) < 0.2 * dist(&start.q).max(1e-3), "{} → {}", dist(&start.q), dist(&q));
+    assert!(
+        dist(&q) < 0.2 * dist(&start.q).max(1e-3),
+        "{} → {}",
+        dist(&start.q),
+        dist(&q)
+    );
 }
 
 fn arb_q() -> impl Strategy<Value = Vec<f64>> {

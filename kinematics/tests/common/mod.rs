@@ -48,14 +48,22 @@ fn fixed(name: &str, parent: &str, child: &str, o: &Origin) -> String {
 /// hand (+0.11355 z) → gripper_base (+0.025 z) → gripper (the tip, +finger + 0.02 z).
 pub fn baxter_urdf() -> String {
     let mut out = String::from("<?xml version=\"1.0\"?>\n<robot name=\"baxter\">\n  <link name=\"base\"/>\n  <link name=\"torso\"/>\n");
-    let zero = Origin { xyz: [0.0; 3], rpy: [0.0; 3] };
+    let zero = Origin {
+        xyz: [0.0; 3],
+        rpy: [0.0; 3],
+    };
     out += &fixed("torso_t0", "base", "torso", &zero);
     for arm in Arm::BOTH {
         let names = links(arm);
         for l in &names {
             out += &format!("  <link name=\"{l}\"/>\n");
         }
-        out += &fixed(&format!("{}_torso_arm_mount", arm.side()), "torso", &names[0], &mount_origin(arm));
+        out += &fixed(
+            &format!("{}_torso_arm_mount", arm.side()),
+            "torso",
+            &names[0],
+            &mount_origin(arm),
+        );
         for i in 0..JOINT_COUNT {
             let lim = POSITION_LIMITS[i];
             out += &format!(
@@ -70,9 +78,22 @@ pub fn baxter_urdf() -> String {
                 VELOCITY_LIMITS[i]
             );
         }
-        let z = |d: f64| Origin { xyz: [0.0, 0.0, d], rpy: [0.0; 3] };
-        out += &fixed(&format!("{}_hand", arm.side()), &names[7], &names[8], &z(0.11355));
-        out += &fixed(&format!("{}_gripper_base", arm.side()), &names[8], &names[9], &z(0.025));
+        let z = |d: f64| Origin {
+            xyz: [0.0, 0.0, d],
+            rpy: [0.0; 3],
+        };
+        out += &fixed(
+            &format!("{}_hand", arm.side()),
+            &names[7],
+            &names[8],
+            &z(0.11355),
+        );
+        out += &fixed(
+            &format!("{}_gripper_base", arm.side()),
+            &names[8],
+            &names[9],
+            &z(0.025),
+        );
         out += &fixed(
             &format!("{}_endpoint", arm.side()),
             &names[9],
