@@ -245,7 +245,7 @@ impl OnlineLearner {
     /// Samples are `blocks` equal parts (task frames); a sample's distance to a
     /// state is the smallest part's ([`crate::task`]). The dimension must divide.
     pub(crate) fn with_frame_blocks(mut self, blocks: usize) -> Self {
-        debug_assert!(blocks >= 1 && self.dimension_names.len() % blocks == 0);
+        debug_assert!(blocks >= 1 && self.dimension_names.len().is_multiple_of(blocks));
         self.blocks = blocks.max(1);
         self
     }

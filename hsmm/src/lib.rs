@@ -10,7 +10,7 @@
 //! - [`model`]: `θ*`, the learned model, and its validation ([`Model::validate`]).
 //! - [`bounds`]: work limits ([`Limits`], [`Model::validate_within`]): what a
 //!   model may cost its consumer.
-//! - [`file`]: the model's JSON format.
+//! - [`file`](mod@file): the model's JSON format.
 //! - [`learner`]: Algorithm 1, the online learner (DP-means + MAP updates,
 //!   transition, start and duration statistics).
 //! - [`rest`]: the rest-aware extension of the learner (start / motion / rest
@@ -30,7 +30,7 @@
 //!   both share (log-densities, regularised M-step, k-means++).
 //! - [`task`]: the task-parameterised HSMM (TP-HSMM): frames `(A_j, b_j)`, the
 //!   online learner on frame-local data, the product of Gaussians in new frames.
-//! - [`compare`]: two models of the same data side by side (Hungarian matching).
+//! - [`compare`](mod@compare): two models of the same data side by side (Hungarian matching).
 
 pub mod bounds;
 pub mod compare;

@@ -325,7 +325,7 @@ fn bad_input_is_named() {
     l.begin_demonstration();
     let x = [0.0; 6];
     let f = Frame::identity(6);
-    let err = l.observe(&x, &[f.clone()]).unwrap_err();
+    let err = l.observe(&x, std::slice::from_ref(&f)).unwrap_err();
     assert_eq!(
         err.to_string(),
         "1 frames given, the model has 2 (base, panel)"
@@ -387,7 +387,7 @@ fn bad_input_is_named() {
         err.to_string().contains("expected \"hsmm-tp-model/1\""),
         "{err}"
     );
-    let err = model.product(&[f.clone()]).unwrap_err();
+    let err = model.product(std::slice::from_ref(&f)).unwrap_err();
     assert!(matches!(
         err,
         TpError::FrameCount {

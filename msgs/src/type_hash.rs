@@ -197,7 +197,7 @@ const DEFINITIONS: &[(&str, &str)] = &[
 /// A type description that cannot be built.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum TypeHashError {
-    /// A type not in [`DEFINITIONS`] (itself or one it references).
+    /// A type not in `DEFINITIONS` (itself or one it references).
     #[error("no definition of ROS 2 type {0}")]
     Unknown(String),
     /// A line of a `.msg` text that is not a field, constant or comment.
