@@ -32,6 +32,8 @@
 //!   online learner on frame-local data, the product of Gaussians in new frames.
 //! - [`compare`](mod@compare): two models of the same data side by side (Hungarian matching).
 
+#![warn(missing_docs)]
+
 pub mod bounds;
 pub mod compare;
 pub mod duration;

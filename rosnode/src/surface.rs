@@ -7,7 +7,7 @@
 //! let (mut node, surface, param_changes, triggers) =
 //!     rosnode::surface::open(&context, &namespace, name, table, validate, TRIGGERS)?;
 //! let result = runtime.block_on(async {
-//!     let _spinner = node.spinner().map(|s| tokio::spawn(s.spin()));
+//!     // No ros2-client spinner: nothing here needs one.
 //!     surface.serve(&triggers, work(&mut node, param_changes, &triggers)).await
 //! });
 //! drop(triggers); // the servers before the node (rosnode::shut_down)
@@ -25,16 +25,23 @@ use crate::topics::TopicError;
 /// Opening the surface failed; the message names the part.
 #[derive(Debug, Error)]
 pub enum SurfaceError {
+    /// The node name or namespace is not a valid ROS 2 name.
     #[error("node name {namespace}/{name}: {reason}")]
     Name {
+        /// The namespace.
         namespace: String,
+        /// The node name.
         name: String,
+        /// What is wrong.
         reason: String,
     },
+    /// The node could not be created.
     #[error("cannot create the node: {0}")]
     Node(String),
+    /// The `/rosout` writer could not be created.
     #[error("/rosout: {0}")]
     Rosout(#[from] TopicError),
+    /// A service could not be created.
     #[error(transparent)]
     Service(#[from] ServiceError),
 }
@@ -91,7 +98,7 @@ pub fn open<'v>(
 impl<'v> Surface<'v> {
     /// Runs `work` (the node's own loop) while answering parameter requests,
     /// resending the replies of `triggers` and writing `/rosout`; returns what
-    /// `work` returns. Call it inside the runtime, the node's spinner started.
+    /// `work` returns. Call it inside the runtime.
     pub async fn serve<E>(
         self,
         triggers: &Triggers,

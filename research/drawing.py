@@ -3,9 +3,9 @@ after the other (`hsmm learn --resume`), stochastic reproductions of each letter
 then three connecting demonstrations, after which one sampled motion runs
 through all the letters. Writes four SVG panels and a summary into `--out`.
 
-    python launch_scripts/drawing.py --hsmm target/release/hsmm --out out/drawing
+    python research/drawing.py --hsmm target/release/hsmm --out out/drawing
 
-(`launch_scripts/drawing.sh` sets up the venv, builds and runs this.) Needs
+(`research/drawing.sh` sets up the venv, builds and runs this.) Needs
 PYTHONPATH to hold tests/ (for `world.letters`) and launch_scripts/ (for
 `scenario.svg`).
 """
@@ -177,7 +177,7 @@ def draw(out, letter_demos, model, ranges, samples, connections, joined_model,
             ax.line(d[:, 0], d[:, 1], stroke=LIGHT, width=1.0)
     ax.line(joined[:, 0], joined[:, 1], stroke=PALETTE[0], width=1.6)
     panels.append(c.save(out / "panel_d_joined.svg"))
-    # All four stacked, for the README.
+    # All four stacked, for docs/paper-figures.md.
     body = []
     for n, p in enumerate(panels):
         text = Path(p).read_text()
