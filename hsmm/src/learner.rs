@@ -195,6 +195,23 @@ pub struct OnlineLearner {
     /// stage of a rest sample), and the kind of the previous sample.
     stage: f64,
     stage_kind: Option<StateKind>,
+    /// `P`: the sample is `P` equal blocks (one per task frame, [`crate::task`]),
+    /// and the distance of a sample to a state is the smallest of the blocks'
+    /// distances; `1`: the plain Euclidean distance of Algorithm 1.
+    blocks: usize,
+}
+
+/// `‖a − b‖²`, or with `blocks > 1` the smallest over the `blocks` equal parts
+/// of `a` and `b` of the part's squared distance ([`crate::task`]).
+fn distance2(a: &[f64], b: &[f64], blocks: usize) -> f64 {
+    if blocks <= 1 {
+        return a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    }
+    let d = a.len() / blocks;
+    a.chunks(d)
+        .zip(b.chunks(d))
+        .map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>())
+        .fold(f64::INFINITY, f64::min)
 }
 
 impl OnlineLearner {
@@ -230,7 +247,16 @@ impl OnlineLearner {
             visited: Vec::new(),
             stage: 0.0,
             stage_kind: None,
+            blocks: 1,
         })
+    }
+
+    /// Samples are `blocks` equal parts (task frames); a sample's distance to a
+    /// state is the smallest part's ([`crate::task`]). The dimension must divide.
+    pub(crate) fn with_frame_blocks(mut self, blocks: usize) -> Self {
+        debug_assert!(blocks >= 1 && self.dimension_names.len().is_multiple_of(blocks));
+        self.blocks = blocks.max(1);
+        self
     }
 
     /// Turns online merging on or off from now on (rest-aware learning only; no
@@ -609,7 +635,15 @@ impl OnlineLearner {
                 // Distinct visits: the merge would close a cycle.
                 continue;
             }
-            let mut d2 = (&s.mean - &self.states[q].mean).norm_squared();
+            let mut d2 = if self.blocks <= 1 {
+                (&s.mean - &self.states[q].mean).norm_squared()
+            } else {
+                distance2(
+                    s.mean.as_slice(),
+                    self.states[q].mean.as_slice(),
+                    self.blocks,
+                )
+            };
             if kind == StateKind::Motion && rest.progress() {
                 let t = rest.progress_beta * (s.progress_mean - self.states[q].progress_mean);
                 d2 += t * t;
@@ -780,12 +814,7 @@ impl OnlineLearner {
                 // Distinct visits: a rest of another stage.
                 continue;
             }
-            let mut d2: f64 = s
-                .mean
-                .iter()
-                .zip(x)
-                .map(|(m, xi)| (xi - m) * (xi - m))
-                .sum();
+            let mut d2 = distance2(x, s.mean.as_slice(), self.blocks);
             if let (Some(p), StateKind::Motion) = (progress, s.kind) {
                 let t = beta * (p - s.progress_mean);
                 d2 += t * t;

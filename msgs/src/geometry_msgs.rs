@@ -1,9 +1,11 @@
-//! `geometry_msgs`: `Point`, `Quaternion`, `Pose`, `Vector3` (ROS 2
-//! `geometry_msgs/msg/*.msg`), the parts of a marker's pose and scale.
+//! `geometry_msgs`: `Point`, `Quaternion`, `Pose`, `Vector3`, `Transform`,
+//! `TransformStamped` (ROS 2 `geometry_msgs/msg/*.msg`, Jazzy): the parts of a
+//! marker's pose and scale, and of a tf message.
 
 use serde::{Deserialize, Serialize};
 
 use crate::message::ros_message;
+use crate::std_msgs::Header;
 
 /// `geometry_msgs/Point`: `float64 x`, `float64 y`, `float64 z` (metres).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -69,3 +71,32 @@ pub struct Vector3 {
     pub z: f64,
 }
 ros_message!(Vector3, "geometry_msgs", "Vector3");
+
+/// `geometry_msgs/Transform`: `Vector3 translation`, `Quaternion rotation` — the
+/// pose of a child frame in its parent frame (a point `p_child` maps to
+/// `rotation · p_child + translation` in the parent).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    /// Origin of the child frame in the parent frame, metres.
+    pub translation: Vector3,
+    /// Orientation of the child frame in the parent frame (unit quaternion).
+    pub rotation: Quaternion,
+}
+ros_message!(Transform, "geometry_msgs", "Transform");
+
+/// `geometry_msgs/TransformStamped`:
+/// ```text
+/// std_msgs/Header header        # stamp; frame_id = the parent frame
+/// string child_frame_id
+/// Transform transform
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    /// `stamp`: when the transform holds; `frame_id`: the parent frame.
+    pub header: Header,
+    /// The frame whose pose this is.
+    pub child_frame_id: String,
+    /// The child's pose in the parent.
+    pub transform: Transform,
+}
+ros_message!(TransformStamped, "geometry_msgs", "TransformStamped");

@@ -4,7 +4,9 @@
 //!
 //! # Layout
 //! - [`builtin_interfaces`], [`std_msgs`], [`geometry_msgs`], [`sensor_msgs`],
-//!   [`trajectory_msgs`], [`visualization_msgs`], [`baxter_core_msgs`], [`hsmm_msgs`]: one module per ROS 2 package; each type
+//!   [`trajectory_msgs`], [`visualization_msgs`], [`tf2_msgs`] (with the
+//!   conversion to the `tf` crate's buffer input), [`baxter_core_msgs`],
+//!   [`hsmm_msgs`]: one module per ROS 2 package; each type
 //!   is a serde struct whose fields follow the `.msg` file in order (CDR carries no
 //!   field names, so the order *is* the wire format) and implements
 //!   [`ros2_client::Message`] and [`RosMessage`] (its ROS type name).
@@ -39,6 +41,7 @@ mod message;
 pub mod qos;
 pub mod sensor_msgs;
 pub mod std_msgs;
+pub mod tf2_msgs;
 pub mod topics;
 pub mod trajectory_msgs;
 pub mod type_hash;
@@ -52,7 +55,7 @@ pub use context::{
     static_peers_from_env, ContextError, DomainIdError, StaticPeersError,
 };
 pub use convert::{model_to_message, ConvertError};
-pub use geometry_msgs::{Point, Pose, Quaternion, Vector3};
+pub use geometry_msgs::{Point, Pose, Quaternion, Transform, TransformStamped, Vector3};
 pub use hsmm_msgs::{HsmmModel, RemoteStatus};
 pub use link_check::{check_stamp, HeartbeatFrame, Intent, StampError};
 pub use message::RosMessage;
@@ -61,6 +64,7 @@ pub use std_msgs::{
     Bool, ColorRGBA, Float64MultiArray, Header, Int32, MultiArrayDimension, MultiArrayLayout,
     StdString,
 };
+pub use tf2_msgs::TFMessage;
 pub use trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
 pub use visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 pub use wire::{from_cdr, to_cdr, WireError};
