@@ -259,6 +259,7 @@ pub struct Topics {
     pub heartbeat: String,
     /// Topic of teleop commands, `sensor_msgs/JointState` out.
     pub teleop_command: String,
+    /// Topic of the model's markers, `visualization_msgs/MarkerArray` out.
     pub markers: String,
 }
 
