@@ -47,31 +47,41 @@ fn learn_stream(times: &[i64]) -> (Model, u64) {
 fn durations_do_not_depend_on_the_input_rate() {
     let (reference, n) = learn_stream(&stamps(MOTION_SECONDS, 0.001, 0.0, 0));
     assert_eq!(n, 751);
+    // (what, input period, stamps)
     let streams = [
-        ("20 Hz", stamps(MOTION_SECONDS, 0.05, 0.0, 0)),
-        ("100 Hz", stamps(MOTION_SECONDS, 0.01, 0.0, 0)),
+        ("20 Hz", 0.05, stamps(MOTION_SECONDS, 0.05, 0.0, 0)),
+        ("100 Hz", 0.01, stamps(MOTION_SECONDS, 0.01, 0.0, 0)),
         (
             "jittery 100 Hz (±45 %)",
+            0.01,
             stamps(MOTION_SECONDS, 0.01, 0.45, 1),
         ),
         (
             "jittery 1 kHz (±49 %)",
+            0.001,
             stamps(MOTION_SECONDS, 0.001, 0.49, 2),
         ),
         (
             "jittery 20 Hz (±30 %)",
+            0.05,
             stamps(MOTION_SECONDS, 0.05, 0.3, 3),
         ),
     ];
-    for (what, times) in streams {
+    let grid = settings(|_| {}).dt;
+    for (what, period, times) in streams {
+        // A state boundary is where the speed over the rest window crosses a
+        // threshold; between two input samples the grid is interpolated, so the
+        // crossing is known to half an input period: one grid step at 100 Hz and
+        // faster, three at 20 Hz (measured: 2 at 20 Hz, 3 with ±30 % jitter).
+        let bound = 1.0 + (0.5 * period / grid).floor();
         let (m, samples) = learn_stream(&times);
         assert_eq!(samples, n, "{what}: samples");
         assert_eq!(m.state_count(), reference.state_count(), "{what}: states");
         for i in 0..m.state_count() {
             let (a, b) = (m.duration_means[i], reference.duration_means[i]);
             assert!(
-                (a - b).abs() <= 1.0,
-                "{what}: state {i} lasts {a} steps, at 1 kHz {b}"
+                (a - b).abs() <= bound,
+                "{what}: state {i} lasts {a} steps, at 1 kHz {b} (bound {bound})"
             );
             assert_eq!(m.duration_counts[i], reference.duration_counts[i], "{what}");
         }
