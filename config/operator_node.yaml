@@ -85,7 +85,8 @@ operator_node:
     # Heartbeats per second (0: none). The heartbeat stops when no joint state
     # was accepted for heartbeat_input_timeout seconds (a blind operator is
     # never reported alive; 0: beat regardless). Its frame_id is
-    # "<session>;<model_id>" (a session id chosen at start).
+    # "<session>/<revision>;<model_id>" (a session id chosen at start, the newest
+    # revision published; docs/sessions.md).
     heartbeat_rate: 20.0
     heartbeat_input_timeout: 0.5
     # Joint states stamped more than max_stamp_skew (s) ahead of the node's
