@@ -13,14 +13,14 @@ cd "$repo"
 
 if [ -z "${ROS_DISTRO:-}" ]; then
     prefix=/opt/ros/jazzy
-    if [ ! -f "$prefix/setup.bash" ]; then
-        bundle="$repo/../shared/ros2/install.sh"
-        if [ ! -f "$bundle" ]; then
-            echo "ros2 tier: no ROS 2 sourced and no $bundle to install one" >&2
-            exit 1
-        fi
-        echo "ros2 tier: installing ROS 2 from $bundle" >&2
+    bundle="$repo/../shared/ros2/install.sh"
+    if [ -f "$bundle" ]; then
+        # every time: a no-op when the prefix holds this bundle, a reinstall when it
+        # holds an older one (a package added since, e.g. tf2_msgs)
         bash "$bundle" "$prefix" >/dev/null
+    elif [ ! -f "$prefix/setup.bash" ]; then
+        echo "ros2 tier: no ROS 2 sourced and no $bundle to install one" >&2
+        exit 1
     fi
     export HSMM_ROS2_SETUP="$prefix/setup.bash"
 fi
