@@ -4,12 +4,15 @@
 
 use std::path::PathBuf;
 
+use anyhow::Result;
 use hsmm::Model;
-use markers::ModelMarkers;
-use msgs::{Header, HsmmModel, JointState, MarkerArray, Time};
+use markers::{MarkerSettings, ModelMarkers};
+use msgs::{qos, Header, HsmmModel, JointState, MarkerArray, Time};
 use operator_node::persist::{PublishGate, SaveDone, Saver};
+use operator_node::settings::Topics;
 use operator_node::{OperatorSession, Output};
-use ros2_client::{Publisher, WriteError};
+use ros2_client::{Node, Publisher, WriteError};
+use rosnode::topics::{non_blocking, publisher};
 use tracing::{debug, error, warn};
 
 /// A message whose payload did not decode (truncated, malformed) is refused:
@@ -121,6 +124,38 @@ impl Link {
             session_id,
             markers: None,
         }
+    }
+
+    /// The outputs' publishers on `node` (`topics.markers` too when `markers` is
+    /// set), saving through the saver to its path; the heartbeat names
+    /// `session_id`.
+    pub fn open(
+        node: &mut Node,
+        topics: &Topics,
+        joints: Vec<String>,
+        (path, saver): (PathBuf, Saver),
+        session_id: String,
+        markers: Option<MarkerSettings>,
+    ) -> Result<Link> {
+        let model_pub = publisher(node, &topics.model, non_blocking(qos::latched()))?;
+        let heartbeat_pub = publisher(node, &topics.heartbeat, non_blocking(qos::ros_default()))?;
+        let teleop_pub = publisher(node, &topics.teleop_command, non_blocking(qos::sensor()))?;
+        let link = Link::new(
+            model_pub,
+            heartbeat_pub,
+            teleop_pub,
+            joints,
+            path,
+            saver,
+            session_id,
+        );
+        Ok(match markers {
+            Some(settings) => {
+                let markers_pub = publisher(node, &topics.markers, non_blocking(qos::latched()))?;
+                link.with_markers(Markers::new(markers_pub, ModelMarkers::new(settings)))
+            }
+            None => link,
+        })
     }
 
     /// Also publishes the markers of every model.

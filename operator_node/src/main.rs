@@ -23,7 +23,7 @@ mod link;
 mod ros_services;
 mod startup;
 
-use rosnode::topics::{non_blocking, publisher, subscription};
+use rosnode::topics::subscription;
 use std::path::{Path, PathBuf};
 use std::pin::pin;
 use std::time::{Duration, Instant};
@@ -33,12 +33,10 @@ use clap::Parser;
 use futures::StreamExt;
 use link::{refuse_undecodable, Link};
 use msgs::qos;
-use msgs::{
-    Bool, Header, HsmmModel, Int32, JointState, JointTrajectory, MarkerArray, StdString, Time,
-};
+use msgs::{Bool, Int32, JointState, JointTrajectory, StdString, Time};
 use operator_node::persist::{self, SaveDone, Saver};
 use operator_node::{trajectory, GoalNamed, OperatorSession, Settings, Start};
-use ros2_client::{Node, Publisher};
+use ros2_client::Node;
 use tracing::{error, info, warn};
 
 pub(crate) const NODE_NAME: &str = "operator_node";
@@ -121,12 +119,6 @@ async fn serve(
     let topics = settings.topics.clone();
     let joints = settings.joints.clone();
     let marker_settings = settings.markers.clone();
-    let model_pub: Publisher<HsmmModel> =
-        publisher(node, &topics.model, non_blocking(qos::latched()))?;
-    let heartbeat_pub: Publisher<Header> =
-        publisher(node, &topics.heartbeat, non_blocking(qos::ros_default()))?;
-    let teleop_pub: Publisher<JointState> =
-        publisher(node, &topics.teleop_command, non_blocking(qos::sensor()))?;
     let states = subscription::<JointState>(node, &topics.joint_states, qos::sensor())?;
     let recording = subscription::<Bool>(node, &topics.recording, qos::ros_default())?;
     // Reliable + volatile matches both Humble's (transient-local) and Jazzy's
@@ -168,23 +160,14 @@ async fn serve(
     let mut calls = pin!(triggers.calls());
     // Messages refused because they did not decode (truncated, malformed).
     let mut undecodable = 0u64;
-    let mut link = Link::new(
-        model_pub,
-        heartbeat_pub,
-        teleop_pub,
+    let mut link = Link::open(
+        node,
+        &topics,
         joints,
-        path.to_path_buf(),
-        saver,
+        (path.to_path_buf(), saver),
         session_id[..16].to_string(),
-    );
-    if let Some(marker_settings) = marker_settings {
-        let markers_pub: Publisher<MarkerArray> =
-            publisher(node, &topics.markers, non_blocking(qos::latched()))?;
-        link = link.with_markers(link::Markers::new(
-            markers_pub,
-            markers::ModelMarkers::new(marker_settings),
-        ));
-    }
+        marker_settings,
+    )?;
 
     loop {
         let t = now();
