@@ -48,7 +48,7 @@ ISOLATED = HERE / "isolated.sh"
 LEFT = [f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
 GAMMA, DT_NS = 1e-4, 10_000_000  # the defaults of config/operator_node.yaml
 # The learner parameters of config/operator_node.yaml, as `hsmm learn` flags.
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "launch_scripts"))
+sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("research", "launch_scripts")]
 from compact import operator_defaults  # noqa: E402
 LEARN_ARGS = operator_defaults()
 
