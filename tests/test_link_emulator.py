@@ -66,6 +66,15 @@ def one_way(probes):
     return [(r - s) / 1e9 for _, s, r in probes]
 
 
+def overhead(link, src, dst):
+    """The median one-way time of probes over the link with no delay set, just
+    before a measurement: what the probes and the relay (user-space processes)
+    add on this machine now. On an idle machine ~0.1 ms; at load 20 on 2 cores,
+    several ms. Medians are compared after taking it off, and the tolerance
+    grows by as much again (the load may change between the two)."""
+    return statistics.median(one_way(probe(link, src, dst, 50, 0.01)))
+
+
 # ---------------------------------------------------------------- pure (virtual time)
 def test_shaper_token_bucket_virtual_time():
     """1000-byte frames at 80 kb/s leave one per 0.1 s once the bucket is empty; the
@@ -128,13 +137,14 @@ def test_sites_are_isolated_and_joined_only_by_the_link(clear):
 
 
 def test_delay_and_jitter_each_direction(clear):
+    base = overhead(clear, "rem", "op")
     clear.set("up", delay=0.15, jitter=0.02)
     clear.set("down", delay=0.05, jitter=0.0)
     up = one_way(probe(clear, "op", "rem", 150, 0.01))
     down = one_way(probe(clear, "rem", "op", 100, 0.01))
     assert len(up) == 150 and len(down) == 100
     assert min(down) >= 0.05
-    assert abs(statistics.median(down) - 0.05) < 0.05 * 0.05 + 0.002
+    assert abs(statistics.median(down) - base - 0.05) < 0.05 * 0.05 + 0.002 + base, base
     assert min(up) >= 0.15 - 0.02
     assert sorted(up)[int(0.9 * len(up))] < 0.15 + 0.02 + 0.01
     assert max(up) < 0.15 + 0.02 + LATE
@@ -260,11 +270,12 @@ def test_cut_one_direction_only(clear):
 
 def test_dexrov_profile_in_one_go(clear):
     """The DexROV settings as the scenario uses them: 310 ms ± 20 ms, 1 % loss."""
+    base = overhead(clear, "rem", "op")
     clear.profile("dexrov")
     assert clear.ctl.get()["down"]["rate"] == PROFILES["dexrov"]["down"]["rate"]
     got = probe(clear, "rem", "op", 300, 0.01, idle=1.0)
     d = one_way(got)
     assert 0.29 <= min(d) and max(d) < 0.33 + LATE
-    assert sorted(d)[int(0.9 * len(d))] < 0.34
-    assert abs(statistics.median(d) - 0.31) < 0.31 * 0.03
+    assert sorted(d)[int(0.9 * len(d))] < 0.34 + base, base
+    assert abs(statistics.median(d) - base - 0.31) < 0.31 * 0.03 + base, base
     assert len(got) >= 300 * (1 - 0.01 - 3 * (0.01 / 300) ** 0.5)

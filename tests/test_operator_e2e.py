@@ -206,10 +206,11 @@ def assert_models_equal(a, b, what, tol=1e-9):
     for key in a:
         if key in ("format", "dimension_names", "model_id", "state_kinds"):
             assert a[key] == b[key], f"{what}: {key}"
-        elif key == "rest":
-            assert a[key].keys() == b[key].keys(), what
+        elif isinstance(a[key], dict):  # rest (settings), rest_noise (the noise floor)
+            assert isinstance(b[key], dict) and a[key].keys() == b[key].keys(), f"{what}: {key}"
             for k in a[key]:
-                assert abs(a[key][k] - b[key][k]) <= tol, f"{what}: rest.{k}"
+                assert abs(a[key][k] - b[key][k]) <= tol * max(1.0, abs(b[key][k])), \
+                    f"{what}: {key}.{k}: {a[key][k]} vs {b[key][k]}"
         else:
             np.testing.assert_allclose(np.asarray(a[key], dtype=float),
                                        np.asarray(b[key], dtype=float), rtol=0, atol=tol,

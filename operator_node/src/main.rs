@@ -57,6 +57,11 @@ fn run() -> Result<()> {
     }
     let domain_id = rosnode::domain_id_from_env()?;
     let security = rosnode::security::from_env(ros.enclave.as_deref())?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    // Ctrl-C / SIGTERM from now on end the node cleanly, during start-up too.
+    rosnode::install_shutdown_signal(&runtime)?;
     let home = std::env::var_os("HOME").map(PathBuf::from);
     let path = settings.model_path(home.as_deref());
     match persist::remove_stale_temps(&path) {
@@ -69,9 +74,6 @@ fn run() -> Result<()> {
     }
     let start = startup::start_from_file(&path, &settings)?;
 
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
     let context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());

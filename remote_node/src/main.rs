@@ -85,6 +85,8 @@ fn run() -> Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
+    // Ctrl-C / SIGTERM from now on end the node cleanly, during start-up too.
+    rosnode::install_shutdown_signal(&runtime)?;
     let context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".into());

@@ -99,27 +99,84 @@ pub fn shut_down(
     drop(context);
 }
 
-/// Resolves when the process gets Ctrl-C (SIGINT) or SIGTERM.
-pub async fn shutdown_signal() {
+/// SIGINT (Ctrl-C) and SIGTERM, listened for from the moment this is made: their
+/// default action (the process dies at once, exit status −2/−15) is replaced
+/// then, and a signal that arrives while the node is still starting is kept
+/// until [`ShutdownSignal::recv`] is first awaited, which then returns at once.
+/// Make it early ([`install_shutdown_signal`]): a future that registered its
+/// handlers only when first polled left the start-up, and the moment between
+/// "running" and the loop's first turn, to the default action.
+#[derive(Debug)]
+pub struct ShutdownSignal {
     #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-            }
+    interrupt: tokio::signal::unix::Signal,
+    #[cfg(unix)]
+    terminate: tokio::signal::unix::Signal,
+}
+
+impl ShutdownSignal {
+    /// Registers the handlers now. Must run inside a tokio runtime with its
+    /// I/O driver (`Runtime::enter`).
+    pub fn install() -> std::io::Result<ShutdownSignal> {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{signal, SignalKind};
+            Ok(ShutdownSignal {
+                interrupt: signal(SignalKind::interrupt())?,
+                terminate: signal(SignalKind::terminate())?,
+            })
+        }
+        #[cfg(not(unix))]
+        {
+            Ok(ShutdownSignal {})
         }
     }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
+
+    /// Resolves at the first SIGINT or SIGTERM since [`ShutdownSignal::install`].
+    pub async fn recv(&mut self) {
+        #[cfg(unix)]
+        {
+            tokio::select! {
+                _ = self.interrupt.recv() => {}
+                _ = self.terminate.recv() => {}
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
+}
+
+/// The process's handlers, installed early by [`install_shutdown_signal`] and
+/// taken by [`shutdown_signal`].
+static INSTALLED: std::sync::Mutex<Option<ShutdownSignal>> = std::sync::Mutex::new(None);
+
+/// Installs the SIGINT/SIGTERM handlers now (inside `runtime`), for
+/// [`shutdown_signal`] to use later: call it as soon as the runtime exists.
+pub fn install_shutdown_signal(runtime: &tokio::runtime::Runtime) -> std::io::Result<()> {
+    let _inside = runtime.enter();
+    let signal = ShutdownSignal::install()?;
+    *INSTALLED.lock().unwrap_or_else(|p| p.into_inner()) = Some(signal);
+    Ok(())
+}
+
+/// Resolves when the process gets Ctrl-C (SIGINT) or SIGTERM: through the
+/// handlers of [`install_shutdown_signal`] (a signal received since counts),
+/// else through handlers registered at the first poll.
+pub async fn shutdown_signal() {
+    let installed = INSTALLED.lock().unwrap_or_else(|p| p.into_inner()).take();
+    let mut signal = match installed {
+        Some(s) => s,
+        None => match ShutdownSignal::install() {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            }
+        },
+    };
+    signal.recv().await;
 }
 
 pub use logging::init_tracing;
