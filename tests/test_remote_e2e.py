@@ -495,7 +495,6 @@ def test_invalid_models_and_commands_are_refused(domain_id, hotstab_model):
             "duplicate transition": variant(lambda m: (m.transition_from.insert(0, m.transition_from[0]),
                                                         m.transition_to.insert(0, m.transition_to[0]),
                                                         m.transition_probabilities.insert(0, 0.5))),
-            "older revision": variant(lambda m: None, revision=10),
         }
         assert k < 600
         for name, msg in invalid.items():
@@ -505,6 +504,14 @@ def test_invalid_models_and_commands_are_refused(domain_id, hotstab_model):
             while not any("model rejected" in line for line in world.node.lines[before:]):
                 assert time.monotonic() < deadline, f"{name}: no rejection\n{world.node.log()}"
                 time.sleep(0.02)
+        # An older revision with no operator paired (no heartbeat yet) is not
+        # refused for good but kept pending (remote_node::session): not used.
+        before = len(world.node.lines)
+        bad_writer.write(variant(lambda m: None, revision=10))
+        deadline = time.monotonic() + 10
+        while not any("model kept pending" in line for line in world.node.lines[before:]):
+            assert time.monotonic() < deadline, f"older revision: not kept pending\n{world.node.log()}"
+            time.sleep(0.02)
         time.sleep(0.5)
         last = world.status.values()[-1]
         reasons = [line for line in world.node.lines if "model rejected" in line]

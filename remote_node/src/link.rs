@@ -503,10 +503,24 @@ fn start_preparing(
                 return Some(spawn_preparation(controller, std::sync::Arc::new(msg)));
             }
             Ok(Verdict::Duplicate) => return None,
-            Ok(Verdict::Wait(why)) => match controller.keep_pending(now, msg.clone(), why) {
-                Ok(_) => continue,
-                Err(e) => e,
-            },
+            Ok(Verdict::Wait(why)) => {
+                let reason = why.to_string();
+                match controller.keep_pending(now, msg.clone(), why) {
+                    Ok(_) => {
+                        if let Some(n) = refusals.allow("model_pending", now) {
+                            info!(
+                                model_id = %escape(&msg.model_id),
+                                revision = msg.revision,
+                                held_back = n,
+                                "model kept pending, not used (yet): {}",
+                                escape(&reason)
+                            );
+                        }
+                        continue;
+                    }
+                    Err(e) => e,
+                }
+            }
             Err(e) => e,
         };
         stats.models_rejected += 1;
