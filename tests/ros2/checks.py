@@ -96,13 +96,18 @@ class Tier:
 
 
 def wait_until(predicate, timeout, what, period=0.1):
-    deadline = time.monotonic() + timeout
+    """Polls `predicate` until it holds; gives up after `timeout` seconds of the
+    fair-share clock (tests/world/waiting.py: wall seconds on an idle machine,
+    longer on a loaded one, never shorter), or 10 minutes of wall time."""
+    from world.waiting import ShareClock
+    clock, start = ShareClock(), time.monotonic()
     while True:
         value = predicate()
         if value:
             return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        if clock.elapsed() > timeout or time.monotonic() - start > 600:
+            raise AssertionError(f"timed out after {timeout} s of a fair share of the machine "
+                                 f"({time.monotonic() - start:.0f} s wall) waiting for {what}")
         time.sleep(period)
 
 
@@ -1121,8 +1126,8 @@ def check_launch(work):
     try:
         wait_nodes("/operator_node", "/remote_node")
         if with_sim:
-            # 60 s: at load 10-16 the CLI's graph did not show the Python simulator
-            # within 20 s once (it had published for 19 s).
+            # 60 s of a fair share: at load 10-16 the CLI's graph did not show the
+            # Python simulator within 20 s wall once (it had published for 19 s).
             wait_until(lambda: "Publisher count: 1" in ros2("topic", "info", "/robot/joint_states"),
                        60, "the launched simulator's /robot/joint_states")
         assert param_get("/operator_node", "model_publish_rate") == "Double value is: 4.0"
