@@ -132,6 +132,19 @@ remote_node:
     settle_position: 0.002
     settle_timeout: 10.0
 
+    # The plan's markers (visualization_msgs/MarkerArray on topics.markers, for
+    # RViz / Foxglove; docs/markers-and-bags.md): during an autonomous motion
+    # (and while waiting at a branch point) the reference path from the
+    # situation to the goal as a LINE_STRIP of at most max_path_points tip
+    # positions, the current state, the goals with their probabilities; a
+    # DELETEALL once the plan is gone. rate: arrays per second; frame_id: the
+    # robot's base frame.
+    markers:
+      enabled: true
+      rate: 2.0
+      frame_id: base
+      max_path_points: 200
+
     topics:
       joint_states: /robot/joint_states
       joint_command: /robot/limb/right/joint_command
@@ -141,3 +154,4 @@ remote_node:
       goal: /remote/goal
       goal_name: /remote/goal_name
       status: /remote/status
+      markers: /remote/markers

@@ -537,6 +537,19 @@ impl Plan {
         self.states[self.index()]
     }
 
+    /// The states still to be tracked, one per stay, the current one first:
+    /// `q_t … q_H` with each run of one state collapsed (an HSMM has no
+    /// self-transitions, so a run is one stay). For the plan's markers.
+    pub fn stays_ahead(&self) -> Vec<usize> {
+        let mut stays: Vec<usize> = Vec::new();
+        for &q in &self.states[self.index()..] {
+            if stays.last() != Some(&q) {
+                stays.push(q);
+            }
+        }
+        stays
+    }
+
     /// Whether the sequence has reached its last state for good.
     pub fn in_final_state(&self) -> bool {
         self.index() >= self.final_from

@@ -189,6 +189,21 @@ pub struct RemoteParams {
     pub settle_position: f64,
     /// ... or after this many seconds in its last state, whatever the arm does.
     pub settle_timeout: f64,
+    /// The plan's markers on `topics.markers` (`remote_node::plan_view`): off,
+    /// none are published.
+    #[serde(rename = "markers.enabled")]
+    pub markers_enabled: bool,
+    /// Marker arrays per second (a `DELETEALL` when the plan is gone goes out
+    /// at the next one).
+    #[serde(rename = "markers.rate")]
+    pub markers_rate: f64,
+    /// `header.frame_id` of the markers: the robot's base frame.
+    #[serde(rename = "markers.frame_id")]
+    pub markers_frame_id: String,
+    /// Most points of the reference path's `LINE_STRIP` (evenly decimated, the
+    /// ends kept), at least 2.
+    #[serde(rename = "markers.max_path_points")]
+    pub markers_max_path_points: i64,
     /// Topic name; default `/robot/joint_states`.
     #[serde(rename = "topics.joint_states")]
     pub joint_states_topic: String,
@@ -213,6 +228,9 @@ pub struct RemoteParams {
     /// Topic name; default `/remote/status`.
     #[serde(rename = "topics.status")]
     pub status_topic: String,
+    /// Topic name; default `/remote/markers`.
+    #[serde(rename = "topics.markers")]
+    pub markers_topic: String,
 }
 
 impl Default for RemoteParams {
@@ -267,6 +285,10 @@ impl Default for RemoteParams {
             settle_velocity: 0.002,
             settle_position: 0.002,
             settle_timeout: 10.0,
+            markers_enabled: true,
+            markers_rate: 2.0,
+            markers_frame_id: "base".into(),
+            markers_max_path_points: 200,
             joint_states_topic: msgs::topics::JOINT_STATES.into(),
             joint_command_topic: msgs::topics::RIGHT_JOINT_COMMAND.into(),
             model_topic: msgs::topics::MODEL.into(),
@@ -275,6 +297,7 @@ impl Default for RemoteParams {
             goal_topic: msgs::topics::GOAL.into(),
             goal_name_topic: msgs::topics::GOAL_NAME.into(),
             status_topic: msgs::topics::REMOTE_STATUS.into(),
+            markers_topic: msgs::topics::REMOTE_MARKERS.into(),
         }
     }
 }
@@ -419,6 +442,17 @@ pub struct Settings {
     pub settle_position: f64,
     /// … or after this long in its last state, ns.
     pub settle_timeout: Nanos,
+    /// The plan's markers (`markers.*`); `None`: off.
+    pub markers: Option<PlanMarkerSettings>,
+}
+
+/// How the plan's markers are drawn and how often.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanMarkerSettings {
+    /// Frame and bounds (`markers.frame_id`, `markers.max_path_points`).
+    pub draw: markers::MarkerSettings,
+    /// Between two arrays, ns (`1 / markers.rate`).
+    pub period: Nanos,
 }
 
 impl Settings {
@@ -563,12 +597,14 @@ impl RemoteParams {
             ("topics.goal", &self.goal_topic),
             ("topics.goal_name", &self.goal_name_topic),
             ("topics.status", &self.status_topic),
+            ("topics.markers", &self.markers_topic),
         ] {
             if topic.trim().is_empty() {
                 return Err(bad(key, "empty topic name"));
             }
         }
         let (joint_names, controller_order) = self.joints(arm)?;
+        let markers = self.markers()?;
         let trajectory_time_from_start = positive(
             "trajectory_time_from_start",
             self.trajectory_time_from_start,
@@ -625,7 +661,38 @@ impl RemoteParams {
             settle_velocity: positive("settle_velocity", self.settle_velocity)?,
             settle_position: positive("settle_position", self.settle_position)?,
             settle_timeout: secs_to_nanos(positive("settle_timeout", self.settle_timeout)?),
+            markers,
         })
+    }
+
+    /// `markers.*`, checked even when off (a bad value is a bad value).
+    fn markers(&self) -> Result<Option<PlanMarkerSettings>, ConfigError> {
+        let rate = positive("markers.rate", self.markers_rate)?;
+        if rate > 100.0 {
+            return Err(bad(
+                "markers.rate",
+                format!("{rate} Hz: markers are for people, use at most 100"),
+            ));
+        }
+        if self.markers_frame_id.trim().is_empty() {
+            return Err(bad("markers.frame_id", "empty frame id"));
+        }
+        let points = self.markers_max_path_points;
+        if !(2..=10_000).contains(&points) {
+            return Err(bad(
+                "markers.max_path_points",
+                format!("{points}: a line strip needs 2 points, use 2 … 10000"),
+            ));
+        }
+        let draw = markers::MarkerSettings {
+            frame_id: self.markers_frame_id.clone(),
+            max_path_points: points as usize,
+            ..Default::default()
+        };
+        Ok(self.markers_enabled.then(|| PlanMarkerSettings {
+            draw,
+            period: secs_to_nanos(1.0 / rate),
+        }))
     }
 
     /// The robot's joint names (model order) and the controller's order, and the
@@ -851,6 +918,17 @@ mod tests {
             ("max_duration_cells", Box::new(|p| p.max_duration_cells = 0)),
             ("max_plan_steps", Box::new(|p| p.max_plan_steps = 0)),
             ("max_loop_work", Box::new(|p| p.max_loop_work = 0)),
+            ("markers.rate", Box::new(|p| p.markers_rate = 0.0)),
+            ("markers.rate", Box::new(|p| p.markers_rate = 1e3)),
+            (
+                "markers.frame_id",
+                Box::new(|p| p.markers_frame_id = " ".into()),
+            ),
+            (
+                "markers.max_path_points",
+                Box::new(|p| p.markers_max_path_points = 1),
+            ),
+            ("topics.markers", Box::new(|p| p.markers_topic = "".into())),
             ("max_prepare_time", Box::new(|p| p.max_prepare_time = -1.0)),
             ("pairing_timeout", Box::new(|p| p.pairing_timeout = -1.0)),
             ("max_stamp_skew", Box::new(|p| p.max_stamp_skew = 0.0)),

@@ -340,6 +340,12 @@ impl RemoteController {
         self.plan.as_ref()
     }
 
+    /// In hold at a branch point, waiting for the goal to become certain (the
+    /// plan that led there is kept: [`plan`](Self::plan)).
+    pub fn waiting_for_goal(&self) -> bool {
+        self.mode == Mode::Hold && self.waiting
+    }
+
     /// The reference state `[x; ẋ]`, once the arm has been seen.
     pub fn reference(&self) -> Option<&Reference> {
         self.reference.as_ref()

@@ -26,6 +26,7 @@
 //!   waits pending, what a new pairing or a reset drops.
 //! - [`config`]: the parameters and their validation into [`Settings`].
 //! - [`output`]: commands and status, and their ROS messages.
+//! - [`plan_view`]: the plan as the `markers` crate draws it (`/remote/markers`).
 //! - [`interface`]: the arm's command interface (Baxter's `JointCommand`, a
 //!   ros2_control forward position or joint trajectory controller) and the
 //!   controller's joint order.
@@ -42,13 +43,15 @@ pub mod limits;
 pub mod model_cache;
 pub mod output;
 pub mod pairing;
+pub mod plan_view;
 pub mod session;
 pub mod time;
 pub mod warn;
 
 pub use autonomy::{GoalBelief, Plan, PlanError};
 pub use config::{
-    CommandMode, ConfigError, Generation, MapKind, RemoteParams, ResumePolicy, Settings,
+    CommandMode, ConfigError, Generation, MapKind, PlanMarkerSettings, RemoteParams, ResumePolicy,
+    Settings,
 };
 pub use controller::{Event, GoalError, RemoteController};
 pub use feedback::InputError;

@@ -65,6 +65,16 @@ pub async fn serve(
 
     let origin = Instant::now();
     let now = || origin.elapsed().as_nanos() as Nanos;
+    let mut plan_markers = match &settings.markers {
+        Some(m) => Some(crate::plan_markers::PlanMarkerPublisher::new(
+            node,
+            &params.markers_topic,
+            m,
+            remote_node::plan_view::arm_map(&settings),
+            now(),
+        )?),
+        None => None,
+    };
     let mut controller = RemoteController::new(settings, now())?;
     info!(
         domain_id,
@@ -73,6 +83,7 @@ pub async fn serve(
         command_interface = params.command_interface.name(),
         model = %params.model_topic,
         heartbeat = %params.heartbeat_topic,
+        markers = %if plan_markers.is_some() { params.markers_topic.as_str() } else { "(off)" },
         "remote_node running"
     );
     let mut warnings = RateLimiter::new(1_000_000_000);
@@ -161,7 +172,23 @@ pub async fn serve(
                 debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
             }
         }
-        let deadline = origin + Duration::from_nanos(controller.poll_timeout());
+        if let Some(m) = plan_markers.as_mut() {
+            match m.poll(&controller, t) {
+                Ok(()) => {}
+                Err(WriteError::WouldBlock { .. }) => stats.dropped += 1,
+                Err(e) => {
+                    if let Some(n) = warnings.allow("publish_markers", t) {
+                        warn!(held_back = n, "cannot publish the plan's markers: {e}");
+                    }
+                }
+            }
+        }
+        let wake = plan_markers
+            .as_ref()
+            .map_or(controller.poll_timeout(), |m| {
+                m.next_due().min(controller.poll_timeout())
+            });
+        let deadline = origin + Duration::from_nanos(wake);
         tokio::select! {
             Some(r) = state_stream.next() => match r {
                 Ok((msg, _)) => {
@@ -334,6 +361,7 @@ pub async fn serve(
         max_tick_late_ms = stats.max_tick_late as f64 * 1e-6,
         late_ticks = stats.late_ticks,
         max_iteration_cpu_ms = stats.max_iteration_cpu as f64 * 1e-6,
+        marker_arrays = plan_markers.as_ref().map_or(0, |m| m.sent),
         "stopped"
     );
     Ok(())

@@ -13,6 +13,7 @@
 //! Every failure to start is one line on stderr, `remote_node: error: …`, exit 1.
 
 mod link;
+mod plan_markers;
 mod ros_services;
 
 use std::path::PathBuf;
@@ -185,6 +186,7 @@ fn parameters(cli: &Cli, ros: &RosArgs, node_name: &str) -> Result<(RemoteParams
         &mut params.goal_topic,
         &mut params.goal_name_topic,
         &mut params.status_topic,
+        &mut params.markers_topic,
     ] {
         *topic = ros.remap(topic);
     }
