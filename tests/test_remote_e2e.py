@@ -10,6 +10,8 @@ Each test runs the Rust `remote_node` (its own domain id) with the Baxter simula
   mirrored, the heartbeat stops at 70 % of the reach; the status must switch to
   autonomous within timeout + one control period and the right gripper end
   within 1 cm of the mirrored mean demonstrated end point;
+* the plan's markers (`/remote/markers`): received during the autonomous motion,
+  the path bounded and ending at the goal's target (own FK), a DELETEALL after;
 * a flapping heartbeat: no crash, commands within the limits, mode changes no
   faster than the timeout and resume delay allow;
 * invalid models (NaN, wrong sizes, non-SPD covariance, absurd state counts,
@@ -364,6 +366,74 @@ def test_explicit_goal_over_the_topic(domain_id, hotstab_model):
     record(result)
     assert s_auto.goal_state == goal and s_auto.goal_explicit
     assert error_cm < 1.0, result
+
+
+def test_plan_markers_during_the_autonomous_motion(domain_id, hotstab_model):
+    """/remote/markers over DDS (issue 23): while the remote finishes the task
+    alone it publishes the plan at `markers.rate` — a LINE_STRIP of at most
+    `markers.max_path_points` tip positions ending at the goal state's target
+    (this file's own FK of the mirrored mean, to 1e-9 m), the current state, the
+    goal with its probability, in `markers.frame_id` — and a DELETEALL once the
+    motion is finished (hold); nothing before the link is lost."""
+    model, ends = hotstab_model
+    receptacle, max_points = "C", 5
+    goal = end_states_to(model, ends, receptacle)[0]
+    demo = hotstab.make_demonstration(np.random.default_rng(7), receptacle)
+    first, last = reach_interval(demo.q)
+    world = World(domain_id, "--ros-args", "-p", "markers.rate:=10.0",
+                  "-p", "markers.frame_id:=world",
+                  "-p", f"markers.max_path_points:={max_points}")
+    markers = rt.Collector(rt.reader(world.dp, "/remote/markers", rt.MarkerArray))
+    try:
+        world.model_writer.write(model_message(model))
+        world.wait_status(lambda s: s.revision == model["revision"], 30)
+        world.heartbeat.start()
+        world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_TELEOP, 10)
+        world.goal_writer.write(rt.Int32(data=goal))
+        world.wait_status(lambda s: s.goal_explicit and s.goal_state == goal, 10)
+        play(world, demo.q, demo.dt, hold_first=1.5,
+             stop_index=first + int(0.3 * (last - first)))
+        t_auto, _ = world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_AUTONOMOUS, 10)
+        t_hold, _ = world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_HOLD, 30)
+        clock = ShareClock()
+        while not any(m.action == rt.Marker.DELETEALL
+                      for t, a in list(markers.samples) if t > t_hold for m in a.markers):
+            assert clock.elapsed() < 10, "no DELETEALL after the motion finished"
+            time.sleep(0.05)
+        arrays = list(markers.samples)
+    finally:
+        markers.stop()
+        code = world.close()
+    assert code == 0, world.node.log()
+    assert arrays, "no /remote/markers at all"
+    assert all(t > t_auto - 200_000_000 for t, _ in arrays), "markers before the link was lost"
+    plans = [a for _, a in arrays if any(m.ns == "remote/path" for m in a.markers)]
+    assert len(plans) >= 2, f"{len(plans)} plan arrays"
+    target = kin.fk(kin.mirror(model["means"][goal]), "right")
+    for a in plans:
+        assert all(m.header.frame_id == "world" for m in a.markers)
+        strip = next(m for m in a.markers if m.ns == "remote/path")
+        assert strip.type == rt.Marker.LINE_STRIP and 2 <= len(strip.points) <= max_points
+        end = strip.points[-1]
+        assert np.allclose([end.x, end.y, end.z], target, atol=1e-9, rtol=0), (end, target)
+        goals = [m for m in a.markers if m.ns == "remote/goals" and m.type == rt.Marker.SPHERE]
+        assert [m.id for m in goals] == [goal]
+        p = goals[0].pose.position
+        assert np.allclose([p.x, p.y, p.z], target, atol=1e-9, rtol=0)
+        assert any(m.ns == "remote/current" for m in a.markers)
+        assert len(a.markers) <= 5, len(a.markers)
+    last_plan = max(t for t, a in arrays if any(m.ns == "remote/path" for m in a.markers))
+    deletes = [(t, a) for t, a in arrays if a.markers and a.markers[0].action == rt.Marker.DELETEALL]
+    assert deletes and deletes[0][0] > last_plan and len(deletes[0][1].markers) == 1
+    lengths = [len(next(m for m in a.markers if m.ns == "remote/path").points) for a in plans]
+    assert max(lengths) == max_points, f"the bound never reached: {lengths}"
+    result = {"test": "plan_markers", "receptacle": receptacle, "goal": goal,
+              "arrays": len(arrays), "plan_arrays": len(plans),
+              "strip_points": sorted({len(next(m for m in a.markers if m.ns == "remote/path").points)
+                                      for a in plans}),
+              "autonomous_s": round((t_hold - t_auto) * 1e-9, 2)}
+    print(result)
+    record(result)
 
 
 def test_a_late_remote_gets_the_last_model_at_once(domain_id, hotstab_model):

@@ -219,6 +219,126 @@ class RemoteStatus(IdlStruct, typename="hsmm_msgs::msg::dds_::RemoteStatus_"):
     reason: str = ""
 
 
+
+# ---------------------------------------------- geometry_msgs, visualization_msgs
+# (Jazzy's .msg files; the Rust side is msgs/src/{geometry,visualization}_msgs.rs.)
+
+
+@dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    """geometry_msgs/Point."""
+
+    x: t.float64 = 0.0
+    y: t.float64 = 0.0
+    z: t.float64 = 0.0
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    """geometry_msgs/Quaternion (the .msg's default is the identity)."""
+
+    x: t.float64 = 0.0
+    y: t.float64 = 0.0
+    z: t.float64 = 0.0
+    w: t.float64 = 1.0
+
+
+@dataclass
+class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+    """geometry_msgs/Pose."""
+
+    position: Point = field(default_factory=Point)
+    orientation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    """geometry_msgs/Vector3."""
+
+    x: t.float64 = 0.0
+    y: t.float64 = 0.0
+    z: t.float64 = 0.0
+
+
+@dataclass
+class ColorRGBA(IdlStruct, typename="std_msgs::msg::dds_::ColorRGBA_"):
+    """std_msgs/ColorRGBA."""
+
+    r: t.float32 = 0.0
+    g: t.float32 = 0.0
+    b: t.float32 = 0.0
+    a: t.float32 = 0.0
+
+
+@dataclass
+class CompressedImage(IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
+    """sensor_msgs/CompressedImage."""
+
+    header: Header = field(default_factory=Header)
+    format: str = ""
+    data: t.sequence[t.uint8] = field(default_factory=list)
+
+
+@dataclass
+class UVCoordinate(IdlStruct, typename="visualization_msgs::msg::dds_::UVCoordinate_"):
+    """visualization_msgs/UVCoordinate."""
+
+    u: t.float32 = 0.0
+    v: t.float32 = 0.0
+
+
+@dataclass
+class MeshFile(IdlStruct, typename="visualization_msgs::msg::dds_::MeshFile_"):
+    """visualization_msgs/MeshFile."""
+
+    filename: str = ""
+    data: t.sequence[t.uint8] = field(default_factory=list)
+
+
+@dataclass
+class Marker(IdlStruct, typename="visualization_msgs::msg::dds_::Marker_"):
+    """visualization_msgs/Marker of Jazzy (with the texture and mesh fields)."""
+
+    ARROW = 0
+    CUBE = 1
+    SPHERE = 2
+    CYLINDER = 3
+    LINE_STRIP = 4
+    LINE_LIST = 5
+    SPHERE_LIST = 7
+    TEXT_VIEW_FACING = 9
+    ADD = 0
+    DELETE = 2
+    DELETEALL = 3
+
+    header: Header = field(default_factory=Header)
+    ns: str = ""
+    id: t.int32 = 0
+    type: t.int32 = 0
+    action: t.int32 = 0
+    pose: Pose = field(default_factory=Pose)
+    scale: Vector3 = field(default_factory=Vector3)
+    color: ColorRGBA = field(default_factory=ColorRGBA)
+    lifetime: Duration = field(default_factory=Duration)
+    frame_locked: bool = False
+    points: t.sequence[Point] = field(default_factory=list)
+    colors: t.sequence[ColorRGBA] = field(default_factory=list)
+    texture_resource: str = ""
+    texture: CompressedImage = field(default_factory=CompressedImage)
+    uv_coordinates: t.sequence[UVCoordinate] = field(default_factory=list)
+    text: str = ""
+    mesh_resource: str = ""
+    mesh_file: MeshFile = field(default_factory=MeshFile)
+    mesh_use_embedded_materials: bool = False
+
+
+@dataclass
+class MarkerArray(IdlStruct, typename="visualization_msgs::msg::dds_::MarkerArray_"):
+    """visualization_msgs/MarkerArray."""
+
+    markers: t.sequence[Marker] = field(default_factory=list)
+
+
 # ------------------------------------------------------------------------------ QoS
 
 _XCDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
