@@ -86,3 +86,46 @@ def test_no_joint_limit_violations(demo_run):
     summary = json.loads((out / "report.json").read_text())
     assert summary["limits"]["commands_checked"] > 100
     assert summary["limits"]["violations"] == 0, summary["limits"]["examples"]
+
+
+def test_the_run_is_recorded_to_mcap(demo_run):
+    """Every run leaves `run.mcap` (`world.recorder`): opened with PyPI's `mcap`
+    reader, every topic of the run is there with a count that fits what the
+    demo did, and every message decodes with its channel's `ros2msg` schema
+    (`mcap-ros2-support`'s decoder, independent of the recorder's types)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out, _ = demo_run
+    summary = json.loads((out / "report.json").read_text())
+    assert (out / "run.mcap").stat().st_size > 10_000
+    counts, decoded, kinds = {}, {}, {}
+    with open(out / "run.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
+        for schema, channel, message, ros in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == "/remote/status":
+                kinds.setdefault("modes", set()).add(ros.mode)
+            if channel.topic == "/remote/markers":
+                kinds.setdefault("marker_ns", set()).update(m.ns for m in ros.markers)
+            decoded[channel.topic] = ros
+    print(counts)
+    assert all(c.message_encoding == "cdr" for c in channels.values())
+    # The demo lasts about a minute: the simulator at 100 Hz, heartbeats at
+    # 20 Hz while the link is up, teleop commands and joint commands at 100 Hz.
+    assert counts.get("/robot/joint_states", 0) > 100 * 10, counts
+    assert counts.get("/teleop/heartbeat", 0) > 20 * 5, counts  # 20 Hz while the link is up
+    assert counts.get("/teleop/command", 0) > 100, counts
+    assert counts.get("/robot/limb/right/joint_command", 0) > 100, counts
+    assert counts.get("/remote/status", 0) > 10, counts
+    assert kinds["modes"] >= {1, 2, 3}, kinds     # teleop, autonomous, hold
+    assert counts.get("/hsmm/model", 0) >= 1, counts
+    assert counts.get("/hsmm/markers", 0) == counts["/hsmm/model"], counts
+    assert counts.get("/operator/demonstration", 0) >= 6, counts  # --learn topic
+    assert counts.get("/remote/goal", 0) >= 3, counts             # --goal explicit
+    assert counts.get("/remote/markers", 0) >= 3, counts          # one motion per trial
+    assert kinds["marker_ns"] >= {"remote/path", "remote/current", "remote/goals"}, kinds
+    assert decoded["/hsmm/model"].revision >= 1
+    assert len(decoded["/hsmm/model"].dimension_names) == 7
+    assert summary["model"]["states"] * 7 == len(decoded["/hsmm/model"].means)

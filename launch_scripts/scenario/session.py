@@ -5,6 +5,9 @@ steps every scenario is made of.
 
 * `world.sim` (child process), recording every state and command;
 * `operator_node` and `remote_node` (child processes, `nodes`);
+* `world.recorder` (child process): every message of the run's topics to
+  `run.mcap` (`ros2 bag record -s mcap`'s layout: ROS 2 CDR, `ros2msg` schemas;
+  `hsmm learn --bag run.mcap` teaches from it, Foxglove plays it back);
 * in-process peers: the demonstrator (the person at Baxter's left arm), the
   heartbeat (the link: switched off to drop it), the monitor (`peers.Monitor`).
 
@@ -72,7 +75,7 @@ class Session:
 
     def __init__(self, out_dir, domain_id=42, profile=None, progress=None, sim_rate=100.0,
                  heartbeat_rate=20.0, operator_params=None, remote_params=None,
-                 with_remote=True):
+                 with_remote=True, record=True):
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.domain_id = domain_id
@@ -93,6 +96,7 @@ class Session:
             "resume_delay", nodes.yaml_scalar(remote_yaml, "resume_delay", 0.5)))
         self.model_file = self.out / "operator_model.json"
         self.with_remote = with_remote
+        self.recording = self.out / "run.mcap" if record else None
         self.group = ProcessGroup()
         self.events = []
         self._events_file = open(self.out / "events.jsonl", "w", encoding="utf-8")
@@ -115,6 +119,14 @@ class Session:
             raise ScenarioError(f"not built: {', '.join(missing)} (run cargo build --release "
                                 f"-p operator_node -p remote_node)")
         env = {"PYTHONPATH": os.pathsep.join([str(REPO / "tests"), str(REPO / "launch_scripts")])}
+        if self.recording is not None:
+            # First in, last out (stop_all goes in reverse): it hears every
+            # message of the run, the nodes' last ones included.
+            self.recorder = self.group.add(Proc(
+                "recorder", [sys.executable, "-m", "world.recorder", "--domain", self.domain_id,
+                             "--out", self.recording],
+                self.out / "recorder.log", env=env, cwd=REPO))
+            self.recorder.start()
         self.sim = self.group.add(Proc("sim", [sys.executable, "-m", "world.sim", "--domain",
                                                self.domain_id, "--rate", self.sim_rate,
                                                "--record", self.out / "sim.jsonl"],
@@ -139,6 +151,7 @@ class Session:
         if self.with_remote:
             self.remote.start()
         self.event("start", domain_id=self.domain_id,
+                   recording=None if self.recording is None else str(self.recording),
                    binaries={n: str(nodes.binary(n, self.profile)) for n in nodes.NODES},
                    operator_argv=self.operator.argv, remote_argv=self.remote.argv)
         self._wait(lambda: self.monitor.joints("right") is not None, 15, "simulator joint states")
@@ -178,7 +191,8 @@ class Session:
         self._events_file.flush()
         return e
 
-    def _wait(self, predicate, timeout, what, check=("sim", "operator_node", "remote_node")):
+    def _wait(self, predicate, timeout, what,
+              check=("sim", "operator_node", "remote_node", "recorder")):
         deadline = time.monotonic() + timeout
         while not predicate():
             self.group.check([c for c in check if self._running(c)])
