@@ -127,6 +127,9 @@ class Session:
                              "--out", self.recording],
                 self.out / "recorder.log", env=env, cwd=REPO))
             self.recorder.start()
+            log = self.out / "recorder.log"
+            self._wait(lambda: "recording " in log.read_text(encoding="utf-8", errors="replace"),
+                       30, "the recorder's readers", check=("recorder",))
         self.sim = self.group.add(Proc("sim", [sys.executable, "-m", "world.sim", "--domain",
                                                self.domain_id, "--rate", self.sim_rate,
                                                "--record", self.out / "sim.jsonl"],

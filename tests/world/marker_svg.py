@@ -87,9 +87,7 @@ def _colour(c, alpha_floor=0.0):
             max(alpha_floor, float(c.a)))
 
 
-def render(markers, title="", size=(980, 520)):
-    """An SVG (text) of `markers` (an iterable of Marker) in the two views."""
-    markers = list(markers)
+def _bounds(markers):
     pts = []
     for m in markers:
         p = m.pose.position
@@ -97,72 +95,83 @@ def render(markers, title="", size=(980, 520)):
             pts.append([p.x, p.y, p.z])
         pts.extend([q.x, q.y, q.z] for q in m.points)
     pts = np.array(pts) if pts else np.zeros((1, 3))
-    lo, hi = pts.min(axis=0) - 0.12, pts.max(axis=0) + 0.12
-    width, height = size
-    pad, top = 30, 50
-    views = [((0, 1), "top view (x →, y ↑)"), ((0, 2), "side view (x →, z ↑)")]
-    panel_w = (width - 3 * pad) / 2
-    panel_h = height - top - pad
+    return pts.min(axis=0) - 0.08, pts.max(axis=0) + 0.08
+
+
+def render(rows, title="", width=980, row_height=420):
+    """An SVG (text): one row per `(label, markers)` of `rows`, each in the two
+    views at one scale (metres are metres in both), bounds of its own."""
+    pad, top = 30, 44
+    height = top + len(rows) * (row_height + pad)
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
            f'viewBox="0 0 {width} {height}" font-family="sans-serif">',
+           '<defs><marker id="head" markerWidth="8" markerHeight="8" refX="7" refY="4" '
+           'orient="auto"><path d="M0,0 L8,4 L0,8 z" fill="#bbb"/></marker></defs>',
            f'<rect width="{width}" height="{height}" fill="#20242a"/>',
            f'<text x="{pad}" y="28" fill="#eee" font-size="16">{_esc(title)}</text>']
-    for k, (axes, label) in enumerate(views):
-        x0 = pad + k * (panel_w + pad)
-        span = max(hi[axes[0]] - lo[axes[0]], hi[axes[1]] - lo[axes[1]])
-        scale = min(panel_w, panel_h) / span
+    panel_w = (width - 3 * pad) / 2
+    for r, (row_label, markers) in enumerate(rows):
+        markers = list(markers)
+        lo, hi = _bounds(markers)
+        y_top = top + r * (row_height + pad) + 20
+        panel_h = row_height - 20
+        out.append(f'<text x="{pad}" y="{y_top - 6}" fill="#ddd" font-size="14">'
+                   f'{_esc(row_label)}</text>')
+        views = [((0, 1), "from above: x →, y ↑"), ((0, 2), "from the side: x →, z ↑")]
+        scale = min(min(panel_w / (hi[a[0]] - lo[a[0]]), panel_h / (hi[a[1]] - lo[a[1]]))
+                    for a, _ in views)
+        for k, (axes, label) in enumerate(views):
+            x0 = pad + k * (panel_w + pad)
+            # Centred in the panel.
+            cx0 = x0 + (panel_w - (hi[axes[0]] - lo[axes[0]]) * scale) / 2
+            cy0 = y_top + panel_h - (panel_h - (hi[axes[1]] - lo[axes[1]]) * scale) / 2
 
-        def xy(p, axes=axes, x0=x0, scale=scale):
-            return (x0 + (p[0] - lo[axes[0]]) * scale,
-                    top + panel_h - (p[1] - lo[axes[1]]) * scale)
+            def xy(p, axes=axes, cx0=cx0, cy0=cy0):
+                return (cx0 + (p[0] - lo[axes[0]]) * scale, cy0 - (p[1] - lo[axes[1]]) * scale)
 
-        out.append(f'<rect x="{x0:.1f}" y="{top}" width="{panel_w:.1f}" height="{panel_h}" '
-                   f'fill="none" stroke="#555"/>')
-        out.append(f'<text x="{x0 + 6:.1f}" y="{top + 16}" fill="#aaa" font-size="12">'
-                   f'{label}, 10 cm grid</text>')
-        # A 10 cm grid.
-        for g in np.arange(math.ceil(lo[axes[0]] * 10) / 10, hi[axes[0]], 0.1):
-            a, _ = xy((g, lo[axes[1]]))
-            if a <= x0 + panel_w:
-                out.append(f'<line x1="{a:.1f}" y1="{top}" x2="{a:.1f}" y2="{top + panel_h}" '
-                           f'stroke="#333"/>')
-        for g in np.arange(math.ceil(lo[axes[1]] * 10) / 10, hi[axes[1]], 0.1):
-            _, b = xy((lo[axes[0]], g))
-            if b >= top:
+            out.append(f'<rect x="{x0:.1f}" y="{y_top}" width="{panel_w:.1f}" '
+                       f'height="{panel_h}" fill="none" stroke="#555"/>')
+            out.append(f'<text x="{x0 + 6:.1f}" y="{y_top + 16}" fill="#aaa" font-size="12">'
+                       f'{label} (base frame), 10 cm grid</text>')
+            for g in np.arange(math.ceil(lo[axes[0]] * 10) / 10, hi[axes[0]], 0.1):
+                a, _ = xy((g, 0.0))
+                out.append(f'<line x1="{a:.1f}" y1="{y_top}" x2="{a:.1f}" '
+                           f'y2="{y_top + panel_h}" stroke="#333"/>')
+            for g in np.arange(math.ceil(lo[axes[1]] * 10) / 10, hi[axes[1]], 0.1):
+                _, b = xy((0.0, g))
                 out.append(f'<line x1="{x0:.1f}" y1="{b:.1f}" x2="{x0 + panel_w:.1f}" '
                            f'y2="{b:.1f}" stroke="#333"/>')
-        # Ellipsoids first, then arrows and paths over them, labels last.
-        for m in markers:
-            if m.kind_is(SPHERE):
-                c, (ra, rb), angle = projected_ellipse(m, list(axes))
-                cx, cy = xy(c)
-                fill, alpha = _colour(m.color)
-                out.append(f'<ellipse cx="{cx:.1f}" cy="{cy:.1f}" rx="{max(ra * scale, 1):.1f}" '
-                           f'ry="{max(rb * scale, 1):.1f}" transform="rotate({-angle:.1f} '
-                           f'{cx:.1f} {cy:.1f})" fill="{fill}" fill-opacity="{alpha:.2f}" '
-                           f'stroke="{fill}" stroke-opacity="0.9"/>')
-        for m in markers:
-            if m.kind_is(ARROW) and len(m.points) == 2:
-                (ax, ay), (bx, by) = (xy(np.array([q.x, q.y, q.z])[list(axes)]) for q in m.points)
-                stroke, alpha = _colour(m.color, 0.3)
-                out.append(f'<line x1="{ax:.1f}" y1="{ay:.1f}" x2="{bx:.1f}" y2="{by:.1f}" '
-                           f'stroke="{stroke}" stroke-opacity="{alpha:.2f}" stroke-width="1.5" '
-                           f'marker-end="url(#head)"/>')
-            elif m.kind_is(LINE_STRIP) and len(m.points) >= 2:
-                path = " ".join("{:.1f},{:.1f}".format(*xy(np.array([q.x, q.y, q.z])[list(axes)]))
-                                for q in m.points)
-                stroke, _ = _colour(m.color)
-                out.append(f'<polyline points="{path}" fill="none" stroke="{stroke}" '
-                           f'stroke-width="3" stroke-linejoin="round"/>')
-        if k == 0:
+            # Ellipsoids first, then arrows and paths over them, labels last.
             for m in markers:
-                if m.kind_is(TEXT) and m.ns.startswith("remote/"):
-                    p = m.pose.position
-                    tx, ty = xy(np.array([p.x, p.y, p.z])[list(axes)])
-                    out.append(f'<text x="{tx + 6:.1f}" y="{ty:.1f}" fill="#fff" '
-                               f'font-size="12">{_esc(m.text)}</text>')
-    out.insert(1, '<defs><marker id="head" markerWidth="8" markerHeight="8" refX="7" refY="4" '
-                  'orient="auto"><path d="M0,0 L8,4 L0,8 z" fill="#bbb"/></marker></defs>')
+                if m.kind_is(SPHERE):
+                    c, (ra, rb), angle = projected_ellipse(m, list(axes))
+                    ex, ey = xy(c)
+                    fill, alpha = _colour(m.color)
+                    out.append(f'<ellipse cx="{ex:.1f}" cy="{ey:.1f}" '
+                               f'rx="{max(ra * scale, 1):.1f}" ry="{max(rb * scale, 1):.1f}" '
+                               f'transform="rotate({-angle:.1f} {ex:.1f} {ey:.1f})" '
+                               f'fill="{fill}" fill-opacity="{alpha:.2f}" stroke="{fill}" '
+                               f'stroke-opacity="0.9"/>')
+            for m in markers:
+                pts = [xy(np.array([q.x, q.y, q.z])[list(axes)]) for q in m.points]
+                if m.kind_is(ARROW) and len(pts) == 2:
+                    stroke, alpha = _colour(m.color, 0.3)
+                    out.append(f'<line x1="{pts[0][0]:.1f}" y1="{pts[0][1]:.1f}" '
+                               f'x2="{pts[1][0]:.1f}" y2="{pts[1][1]:.1f}" stroke="{stroke}" '
+                               f'stroke-opacity="{alpha:.2f}" stroke-width="1.5" '
+                               f'marker-end="url(#head)"/>')
+                elif m.kind_is(LINE_STRIP) and len(pts) >= 2:
+                    stroke, _ = _colour(m.color)
+                    path = " ".join(f"{a:.1f},{b:.1f}" for a, b in pts)
+                    out.append(f'<polyline points="{path}" fill="none" stroke="{stroke}" '
+                               f'stroke-width="3" stroke-linejoin="round"/>')
+            if k == 0:
+                for m in markers:
+                    if m.kind_is(TEXT):
+                        p = m.pose.position
+                        tx, ty = xy(np.array([p.x, p.y, p.z])[list(axes)])
+                        out.append(f'<text x="{tx + 6:.1f}" y="{ty:.1f}" fill="#fff" '
+                                   f'font-size="11">{_esc(m.text)}</text>')
     out.append("</svg>")
     return "\n".join(out) + "\n"
 
@@ -185,16 +194,18 @@ class _M:
 
 
 def pick(model_arrays, plan_arrays):
-    """What to draw: the model as RViz shows it at the end, and the fullest plan."""
-    shown = list(visible(model_arrays).values())
+    """What to draw: the model as RViz shows it at the end, and the fullest plan
+    (as shown when it arrived); and the plan's path length."""
+    model = [_M(m) for m in visible(model_arrays).values()]
     best, best_n = None, -1
     for i, a in enumerate(plan_arrays):
         n = max((len(m.points) for m in a.markers if m.ns == "remote/path"), default=-1)
         if n > best_n:
             best, best_n = i, n
+    plan = []
     if best is not None and best_n >= 2:
-        shown += list(visible(plan_arrays[:best + 1]).values())
-    return [_M(m) for m in shown], best_n
+        plan = [_M(m) for m in visible(plan_arrays[:best + 1]).values()]
+    return model, plan, best_n
 
 
 def main(argv=None):
@@ -207,12 +218,18 @@ def main(argv=None):
     model, plan = read(args.recording)
     if not model:
         raise SystemExit(f"{args.recording}: no /hsmm/markers messages")
-    markers, points = pick(model, plan)
-    states = sum(1 for m in markers if m.ns == "hsmm/states")
-    title = args.title or (f"/hsmm/markers ({states} states) and /remote/markers "
-                           f"(plan of {max(points, 0)} path points)")
-    Path(args.out).write_text(render(markers, title), encoding="utf-8")
-    print(f"{args.out}: {len(markers)} markers ({states} states, plan path {points} points)")
+    model_markers, plan_markers, points = pick(model, plan)
+    states = sum(1 for m in model_markers if m.ns == "hsmm/states")
+    rows = [(f"/hsmm/markers: the operator's model over the left arm ({states} states: "
+             f"2σ ellipsoids of the tip, blue start, amber motion, green rest; arrows a_ij)",
+             model_markers)]
+    if plan_markers:
+        rows.append((f"/remote/markers: the remote's plan over the right arm (reference path, "
+                     f"{points} points; current state; goal)", plan_markers))
+    title = args.title or f"Markers of {Path(args.recording).name}, drawn without RViz"
+    Path(args.out).write_text(render(rows, title), encoding="utf-8")
+    print(f"{args.out}: {len(model_markers)} model markers ({states} states), "
+          f"{len(plan_markers)} plan markers (path {points} points)")
     return 0
 
 
