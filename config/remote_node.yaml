@@ -45,8 +45,9 @@ remote_node:
     resume_delay: 0.5
     resume_policy: teleop
 
-    # Teleop: a command older than this (s) is stale - the arm comes to rest on
-    # its pose within the limits, never extrapolating its velocity (10 periods
+    # Teleop: a command older than this (s) is stale - the arm makes a
+    # protective stop (protective_stop below) and holds where it stopped, never
+    # extrapolating its velocity (10 periods
     # of the operator's 100 Hz; a gap of that size on a link with 20 ms jitter
     # and 1 % loss needs 8 losses in a row).
     command_timeout: 0.1
@@ -124,6 +125,16 @@ remote_node:
     acceleration_limits: [2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0]
     velocity_scale: 1.0
     position_margin: 0.0
+
+    # Protective stop on a stale teleop command (a dead link; IEC 60204-1
+    # category 2, docs/sessions.md): every joint slows in proportion, the
+    # slowest to stop at its deceleration here (rad/s^2, s0 ... w2, each at
+    # least its acceleration limit), then the arm holds where it stopped (the
+    # stale pose is not tracked). The teleop speed is capped so that such a
+    # stop runs the tip on at most tip_distance (m).
+    protective_stop:
+      deceleration: [8.0, 8.0, 8.0, 8.0, 16.0, 16.0, 16.0]
+      tip_distance: 0.02
 
     # An autonomous motion is finished when, in its last state, the reference is
     # slower than settle_velocity (rad/s) and within settle_position (rad) of the

@@ -14,6 +14,7 @@ use thiserror::Error;
 
 use crate::interface::{CommandInterface, JointOrder};
 use crate::limits::Limits;
+use crate::protective::ProtectiveStop;
 use crate::time::{secs_to_nanos, Nanos};
 
 /// How the node commands the arm.
@@ -182,6 +183,15 @@ pub struct RemoteParams {
     pub velocity_scale: f64,
     /// Distance (rad) the reference keeps from Baxter's position limits.
     pub position_margin: f64,
+    /// Decelerations (rad/s², `s0 … w2`) of the protective stop on a stale
+    /// teleop command ([`crate::protective`]), each at least the joint's
+    /// acceleration limit.
+    #[serde(rename = "protective_stop.deceleration")]
+    pub protective_deceleration: Vec<f64>,
+    /// Farthest (m) the tip may run on in a protective stop: the teleop speed
+    /// is capped so that the stop fits in it.
+    #[serde(rename = "protective_stop.tip_distance")]
+    pub protective_tip_distance: f64,
     /// An autonomous motion is finished when, in its last state, the reference is
     /// slower than this (rad/s, every joint) ...
     pub settle_velocity: f64,
@@ -264,6 +274,8 @@ impl Default for RemoteParams {
             acceleration_limits: vec![2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0],
             velocity_scale: 1.0,
             position_margin: 0.0,
+            protective_deceleration: vec![8.0, 8.0, 8.0, 8.0, 16.0, 16.0, 16.0],
+            protective_tip_distance: 0.02,
             settle_velocity: 0.002,
             settle_position: 0.002,
             settle_timeout: 10.0,
@@ -412,6 +424,8 @@ pub struct Settings {
     pub max_stamp_age: Nanos,
     /// Position, velocity and acceleration limits of the remote arm.
     pub limits: Limits,
+    /// The protective stop on a stale teleop command.
+    pub protective_stop: ProtectiveStop,
     /// An autonomous motion is finished when, in its last state, the reference is
     /// slower than this, rad/s …
     pub settle_velocity: f64,
@@ -518,6 +532,7 @@ impl RemoteParams {
         }
         let velocity: Vec<f64> = VELOCITY_LIMITS.iter().map(|v| v * scale).collect();
         let limits = Limits::new(lower, upper, velocity, accel.clone());
+        let protective_stop = self.protective_stop(arm, accel)?;
         if self.max_states == 0 {
             return Err(bad("max_states", "0: allow at least one state"));
         }
@@ -622,6 +637,7 @@ impl RemoteParams {
             max_stamp_skew: secs_to_nanos(max_stamp_skew),
             max_stamp_age: secs_to_nanos(max_stamp_age),
             limits,
+            protective_stop,
             settle_velocity: positive("settle_velocity", self.settle_velocity)?,
             settle_position: positive("settle_position", self.settle_position)?,
             settle_timeout: secs_to_nanos(positive("settle_timeout", self.settle_timeout)?),
@@ -695,6 +711,41 @@ impl RemoteParams {
                 .map_err(|e| bad("controller_joints", e.to_string()))?
         };
         Ok((names, order))
+    }
+
+    /// `protective_stop.*`: 7 decelerations, each finite and at least the
+    /// joint's acceleration limit (a protective stop brakes no softer than the
+    /// normal limits, which keep the reference from reaching a position limit
+    /// faster than `a_max` can stop), and a tip distance in (0, 1] m.
+    fn protective_stop(&self, arm: Arm, accel: &[f64]) -> Result<ProtectiveStop, ConfigError> {
+        const KEY: &str = "protective_stop.deceleration";
+        let b = &self.protective_deceleration;
+        if b.len() != JOINT_COUNT {
+            return Err(bad(
+                KEY,
+                format!("{} values: give 7 (s0 … w2), rad/s²", b.len()),
+            ));
+        }
+        for (i, (&b, &a)) in b.iter().zip(accel).enumerate() {
+            let joint = baxter::Joint::ALL[i].suffix();
+            if !b.is_finite() || b < a {
+                return Err(bad(
+                    KEY,
+                    format!(
+                        "{b} rad/s² for {joint}: at least its acceleration limit {a} \
+                         (a protective stop brakes no softer than the normal limits)"
+                    ),
+                ));
+            }
+        }
+        let d = positive("protective_stop.tip_distance", self.protective_tip_distance)?;
+        if d > 1.0 {
+            return Err(bad(
+                "protective_stop.tip_distance",
+                format!("{d} m: at most 1"),
+            ));
+        }
+        Ok(ProtectiveStop::new(arm, b.clone(), d))
     }
 
     fn linear_map(&self, arm: Arm, operator_arm: Arm) -> Result<LinearMap, ConfigError> {
@@ -833,6 +884,22 @@ mod tests {
             ("goal", Box::new(|p| p.goal = -2)),
             ("velocity_scale", Box::new(|p| p.velocity_scale = 1.5)),
             ("position_margin", Box::new(|p| p.position_margin = 2.0)),
+            (
+                "protective_stop.deceleration",
+                Box::new(|p| p.protective_deceleration = vec![8.0; 6]),
+            ),
+            (
+                "protective_stop.deceleration",
+                Box::new(|p| p.protective_deceleration[3] = 1.0),
+            ),
+            (
+                "protective_stop.deceleration",
+                Box::new(|p| p.protective_deceleration[5] = f64::INFINITY),
+            ),
+            (
+                "protective_stop.tip_distance",
+                Box::new(|p| p.protective_tip_distance = 0.0),
+            ),
             ("map_matrix", Box::new(|p| p.map_matrix = vec![1.0])),
             (
                 "map_matrix",

@@ -858,33 +858,36 @@ impl RemoteController {
         let limits = &self.settings.limits;
         match self.mode {
             Mode::Waiting | Mode::Hold => limits.brake(&reference, t),
-            Mode::Teleop => match &self.teleop_target {
-                Some(target) if target.at >= self.streak_start => {
-                    // A command older than `command_timeout` is stale: its pose is
-                    // the last one known, its velocity is not extrapolated — the
-                    // reference comes to rest on that pose within the limits.
-                    let stale = now.saturating_sub(target.at) > self.settings.command_timeout;
-                    let zero;
-                    let target_v = if stale {
-                        zero = DVector::zeros(target.v.len());
-                        &zero
-                    } else {
-                        &target.v
-                    };
-                    // Eq. (3): u = K^P(μ^x − x) + K^V(μ^ẋ − ẋ).
-                    let g = &self.teleop_gains;
-                    let u = &g.stiffness * (&target.x - &reference.x)
-                        + &g.damping * (target_v - &reference.v);
-                    if stale || target.has_velocity {
-                        // The target's motion is known (given, or at rest): never
-                        // arrive faster than braking can stop on it (anti-windup).
-                        limits.step_toward(&reference, &u, &target.x, target_v, t)
-                    } else {
-                        limits.step(&reference, &u, t)
+            Mode::Teleop => {
+                let protective = &self.settings.protective_stop;
+                match &self.teleop_target {
+                    // A command older than `command_timeout` is stale: a
+                    // protective stop (crate::protective) — the tip runs on at
+                    // most `protective_stop.tip_distance`, then the arm holds
+                    // where it stopped; the stale pose is not tracked (issue 20,
+                    // item 5) and its velocity never extrapolated.
+                    Some(target)
+                        if target.at >= self.streak_start
+                            && now.saturating_sub(target.at) <= self.settings.command_timeout =>
+                    {
+                        // Eq. (3): u = K^P(μ^x − x) + K^V(μ^ẋ − ẋ).
+                        let g = &self.teleop_gains;
+                        let u = &g.stiffness * (&target.x - &reference.x)
+                            + &g.damping * (&target.v - &reference.v);
+                        let next = if target.has_velocity {
+                            // The target's motion is known: never arrive faster
+                            // than braking can stop on it (anti-windup).
+                            limits.step_toward(&reference, &u, &target.x, &target.v, t)
+                        } else {
+                            limits.step(&reference, &u, t)
+                        };
+                        // No faster than a protective stop can stop within the
+                        // tip distance, should this command be the last.
+                        protective.cap(limits, &reference, next, t)
                     }
+                    _ => protective.stop_step(limits, &reference, t),
                 }
-                _ => limits.brake(&reference, t),
-            },
+            }
             Mode::Autonomous => match &mut self.plan {
                 Some(plan) => {
                     let u = plan.control(&reference);

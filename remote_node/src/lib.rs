@@ -18,6 +18,9 @@
 //!   generator and gains, once per model revision.
 //! - [`limits`]: the reference state and the double integrator with position,
 //!   velocity and acceleration limits.
+//! - [`protective`]: the protective stop on a stale teleop command (tip within
+//!   `protective_stop.tip_distance`, never back to the stale pose) and the
+//!   teleop speed cap that makes it fit.
 //! - [`feedback`]: picking joints by name, the arm's recent motion resampled at
 //!   the model's `dt`.
 //! - [`pairing`]: which operator session the remote follows (heartbeats and
@@ -42,6 +45,7 @@ pub mod limits;
 pub mod model_cache;
 pub mod output;
 pub mod pairing;
+pub mod protective;
 pub mod session;
 pub mod time;
 pub mod warn;

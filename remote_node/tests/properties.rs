@@ -3,7 +3,8 @@
 //! feedback loss, goals. Checked at every control tick:
 //! - no motion command without fresh feedback;
 //! - commands within the position (or velocity) limits, and no step beyond what
-//!   the velocity (or acceleration) limit allows in one period (except the
+//!   the velocity (or acceleration) limit allows in one period (teleop: the
+//!   protective stop's deceleration, issue 20; except the
 //!   zero-velocity stop of velocity mode when feedback is lost, and the restart
 //!   of the reference from the arm when the arm was not following it);
 //! - autonomous only with a valid model;
@@ -136,6 +137,8 @@ fn check(p: Params, segments: Vec<Segment>) -> Result<(), TestCaseError> {
         settings.resume_delay,
     );
     let accel = settings.limits.acceleration().to_vec();
+    // Teleop's protective stop and its speed cap brake up to these (issue 20).
+    let protective = settings.protective_stop.deceleration().to_vec();
     let t0: Nanos = 5_000 * MS;
     let mut c = controller(&params, t0);
     let mut arm = SimArm::new(baxter::mirror_joints(&NEUTRAL));
@@ -283,7 +286,11 @@ fn check(p: Params, segments: Vec<Segment>) -> Result<(), TestCaseError> {
                                     }
                                     CommandMode::Velocity => {
                                         prop_assert!(v.abs() <= VELOCITY_LIMITS[i] + 1e-12);
-                                        accel[i] * dt
+                                        if before == Mode::Teleop || after == Mode::Teleop {
+                                            protective[i] * dt
+                                        } else {
+                                            accel[i] * dt
+                                        }
                                     }
                                 };
                                 // A stop for lost feedback (velocity mode) is exempt:
