@@ -187,7 +187,7 @@ impl Link {
     }
 
     /// A save finished: log it, tell the session if it failed, publish what waited.
-    pub fn saved(&mut self, session: &mut OperatorSession, done: SaveDone) {
+    pub fn saved(&mut self, session: &mut OperatorSession, done: SaveDone, now: u64) {
         self.gate.save_done(done.ticket);
         match done.result {
             Ok(took) => debug!(
@@ -197,8 +197,11 @@ impl Link {
                 "model saved"
             ),
             Err(e) => {
-                error!(file = %self.path.display(), revision = done.revision, "cannot save the model: {e}");
-                session.handle_save_failed();
+                // Not published (issue 20), and said once a minute.
+                self.gate.save_failed(done.ticket);
+                if let Some(line) = session.handle_save_failed(now, &e.to_string()) {
+                    error!(file = %self.path.display(), revision = done.revision, "{line}");
+                }
             }
         }
         self.release_model();

@@ -248,7 +248,7 @@ async fn serve(
                 },
                 Err(e) => warn!("goal name message not decoded: {e}"),
             },
-            Some(done) = saved.recv() => link.saved(&mut session, done),
+            Some(done) = saved.recv() => link.saved(&mut session, done, now()),
             Some(call) = calls.next() => {
                 let name = triggers.name(&call).to_string();
                 let (ok, message) = ros_services::handle(&name, &mut session, path, now());
@@ -272,7 +272,7 @@ async fn serve(
     // The last save finishes (it is never abandoned), then its model goes out.
     while link.saving() {
         match saved.recv().await {
-            Some(done) => link.saved(&mut session, done),
+            Some(done) => link.saved(&mut session, done, now()),
             None => break,
         }
         while let Some(out) = session.poll_output(now()) {

@@ -357,6 +357,9 @@ pub struct PublishGate<M> {
     requested: u64,
     done: u64,
     held: Option<(u64, M)>,
+    /// The ticket of the last save that failed: a message waiting for it is
+    /// dropped, never published (disk full, read-only: issue 20).
+    failed: Option<u64>,
 }
 
 impl<M> Default for PublishGate<M> {
@@ -365,6 +368,7 @@ impl<M> Default for PublishGate<M> {
             requested: 0,
             done: 0,
             held: None,
+            failed: None,
         }
     }
 }
@@ -380,12 +384,28 @@ impl<M> PublishGate<M> {
         self.done = self.done.max(ticket);
     }
 
-    /// `message` is to be published once the newest save requested so far is done.
+    /// A save with this ticket failed (after [`save_done`](Self::save_done)):
+    /// the message waiting for it will not be published.
+    pub fn save_failed(&mut self, ticket: u64) {
+        self.failed = Some(self.failed.map_or(ticket, |f| f.max(ticket)));
+        // Every request up to `ticket` is answered by this failure (superseded).
+        if self.held.as_ref().is_some_and(|(t, _)| *t <= ticket) {
+            self.held = None;
+        }
+    }
+
+    /// `message` is to be published once the newest save requested so far is
+    /// done — unless that save failed: then it is dropped (what could not be
+    /// saved is not published).
     pub fn publish(&mut self, message: M) {
+        if self.requested > 0 && self.failed == Some(self.requested) {
+            self.held = None;
+            return;
+        }
         self.held = Some((self.requested, message));
     }
 
-    /// The held message, if its save is done.
+    /// The held message, if its save is done (and succeeded).
     pub fn release(&mut self) -> Option<M> {
         match &self.held {
             Some((ticket, _)) if *ticket <= self.done => self.held.take().map(|(_, m)| m),
@@ -453,6 +473,29 @@ fn sync_dir(path: &Path) -> io::Result<()> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn what_could_not_be_saved_is_not_published() {
+        let mut gate = super::PublishGate::default();
+        // Revision 1: saved, then published.
+        gate.save_requested(1);
+        gate.publish("r1");
+        gate.save_done(1);
+        assert_eq!(gate.release(), Some("r1"));
+        // Revision 2: its save fails (disk full): dropped, whenever asked.
+        gate.save_requested(2);
+        gate.publish("r2");
+        gate.save_done(2);
+        gate.save_failed(2);
+        assert_eq!(gate.release(), None);
+        gate.publish("r2 again");
+        assert_eq!(gate.release(), None);
+        // Revision 3: the disk has room again.
+        gate.save_requested(3);
+        gate.publish("r3");
+        gate.save_done(3);
+        assert_eq!(gate.release(), Some("r3"));
+    }
+
     use super::*;
 
     #[test]

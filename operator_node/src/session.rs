@@ -33,6 +33,10 @@ use crate::settings::Settings;
 use crate::trajectory::{self, RepeatFilter, TrajectoryError};
 use crate::warn::RateLimit;
 
+/// At most one warning that the model cannot be saved per this many ns (a
+/// minute; issue 20: disk full or read-only).
+pub const SAVE_WARNING_INTERVAL_NS: u64 = 60_000_000_000;
+
 /// How learning starts.
 #[derive(Debug, Clone)]
 pub enum Start {
@@ -141,6 +145,8 @@ pub struct Stats {
     pub publications: u64,
     /// Saves asked for.
     pub saves: u64,
+    /// Saves that failed (disk full, read-only).
+    pub failed_saves: u64,
     /// Heartbeats sent.
     pub heartbeats: u64,
     /// Heartbeats not sent because no joint state came within
@@ -312,6 +318,8 @@ pub struct OperatorSession {
     shutting_down: bool,
     stats: Stats,
     warnings: [RateLimit; DropReason::ALL.len()],
+    /// The warning that a save failed: one a minute.
+    save_warning: RateLimit,
     /// When the last joint state was accepted (the heartbeat's input).
     last_input: Option<u64>,
     /// The end state the operator's console declared (`/operator/goal`).
@@ -392,6 +400,7 @@ impl OperatorSession {
             shutting_down: false,
             stats: Stats::default(),
             warnings: Default::default(),
+            save_warning: RateLimit::default(),
             last_input: None,
             goal: None,
             goal_names,
@@ -740,11 +749,27 @@ impl OperatorSession {
         self.publish_due = true;
     }
 
-    /// The binary could not save the model: the next end of a demonstration (or the
-    /// shutdown) tries again; the revision is published all the same.
-    pub fn handle_save_failed(&mut self) {
+    /// The binary could not save the model (disk full, read-only directory):
+    /// learning and the heartbeat go on, the next end of a demonstration (or the
+    /// shutdown) tries again, and the revision is not published (the binary's
+    /// [`crate::persist::PublishGate::save_failed`]). Returns the warning to log —
+    /// one a minute ([`SAVE_WARNING_INTERVAL_NS`]), naming the file's error and
+    /// how many failures it sums up — or `None` within the minute.
+    pub fn handle_save_failed(&mut self, now: u64, error: &str) -> Option<String> {
         self.saved_revision = None;
         self.failed_save = Some(self.revision());
+        self.stats.failed_saves += 1;
+        let held_back = self.save_warning.allow(now, SAVE_WARNING_INTERVAL_NS)?;
+        let more = if held_back > 0 {
+            format!(" ({held_back} more failed saves in the last minute not shown)")
+        } else {
+            String::new()
+        };
+        Some(format!(
+            "cannot save the model (revision {}): {error}; learning and the heartbeat go on, \
+             revisions that could not be saved are not published{more}",
+            self.revision()
+        ))
     }
 
     /// The next output, if one is due at `now`.

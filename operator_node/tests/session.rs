@@ -691,3 +691,41 @@ fn a_named_goal_follows_a_merge() {
     }
     assert_eq!(plain.session.model().unwrap().end_states().len(), 2);
 }
+
+/// Disk full for three minutes (issue 20): a save fails every 5 s; the
+/// heartbeat goes on, and the warning comes once a minute, naming the error and
+/// how many failures it sums up.
+#[test]
+fn a_full_disk_is_said_once_a_minute_and_the_heartbeat_goes_on() {
+    let mut d = Driver::new(settings(|_| {}));
+    let start = d.now;
+    let mut warnings = Vec::new();
+    let q = motion(0.0);
+    let mut t = start;
+    while t < start + 180 * SEC {
+        // Joint states at 100 Hz: the heartbeat's input.
+        d.joint_state(t, &joint_state(t as i64, &q));
+        if (t - start).is_multiple_of(5 * SEC) {
+            if let Some(line) = d
+                .session
+                .handle_save_failed(d.now, "No space left on device (os error 28)")
+            {
+                warnings.push((d.now - start, line));
+            }
+        }
+        t += 10_000_000;
+    }
+    d.advance_to(start + 180 * SEC);
+    let at: Vec<u64> = warnings.iter().map(|(t, _)| t / SEC).collect();
+    assert_eq!(at, [0, 60, 120], "{warnings:?}");
+    assert!(warnings[0].1.contains("No space left on device"));
+    assert!(
+        warnings[1].1.contains("11 more failed saves"),
+        "{}",
+        warnings[1].1
+    );
+    assert_eq!(d.session.stats().failed_saves, 36);
+    // The heartbeat went on (withheld only without input, and input came).
+    // 20 Hz over 180 s.
+    assert!(d.count(is_heartbeat) >= 3590, "{}", d.count(is_heartbeat));
+}
