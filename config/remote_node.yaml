@@ -45,9 +45,10 @@ remote_node:
     resume_delay: 0.5
     resume_policy: teleop
 
-    # Teleop: a command older than this (s) is stale - the arm makes a
-    # protective stop (protective_stop below) and holds where it stopped, never
-    # extrapolating its velocity (10 periods
+    # Teleop: a command older than this (s) is stale - with no heartbeat for as
+    # long either (a dead link) the arm makes a protective stop (protective_stop
+    # below) and holds where it stopped; with the heartbeat heard it comes to rest
+    # on the command's pose. Its velocity is never extrapolated (10 periods
     # of the operator's 100 Hz; a gap of that size on a link with 20 ms jitter
     # and 1 % loss needs 8 losses in a row).
     command_timeout: 0.1
@@ -126,8 +127,8 @@ remote_node:
     velocity_scale: 1.0
     position_margin: 0.0
 
-    # Protective stop on a stale teleop command (a dead link; IEC 60204-1
-    # category 2, docs/sessions.md): every joint slows in proportion, the
+    # Protective stop on a stale teleop command on a dead link (no heartbeat
+    # for command_timeout either; IEC 60204-1 category 2, docs/sessions.md): every joint slows in proportion, the
     # slowest to stop at its deceleration here (rad/s^2, s0 ... w2, each at
     # least its acceleration limit), then the arm holds where it stopped (the
     # stale pose is not tracked). The teleop speed is capped so that such a

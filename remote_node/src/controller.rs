@@ -860,29 +860,47 @@ impl RemoteController {
             Mode::Waiting | Mode::Hold => limits.brake(&reference, t),
             Mode::Teleop => {
                 let protective = &self.settings.protective_stop;
+                let timeout = self.settings.command_timeout;
+                // Both streams silent for `command_timeout`: the link is dead
+                // (issue 20, item 5).
+                let dead = self
+                    .last_heartbeat
+                    .is_none_or(|h| now.saturating_sub(h) > timeout);
                 match &self.teleop_target {
-                    // A command older than `command_timeout` is stale: a
-                    // protective stop (crate::protective) — the tip runs on at
-                    // most `protective_stop.tip_distance`, then the arm holds
-                    // where it stopped; the stale pose is not tracked (issue 20,
-                    // item 5) and its velocity never extrapolated.
-                    Some(target)
-                        if target.at >= self.streak_start
-                            && now.saturating_sub(target.at) <= self.settings.command_timeout =>
-                    {
+                    Some(target) if target.at >= self.streak_start => {
+                        let stale = now.saturating_sub(target.at) > timeout;
+                        if stale && dead {
+                            // A stale command on a dead link: a protective stop
+                            // (crate::protective) — the tip runs on at most
+                            // `protective_stop.tip_distance`, then the arm holds
+                            // where it stopped, never back to the stale pose.
+                            return protective.stop_step(limits, &reference, t);
+                        }
+                        // A stale command on a live link (a late command, the
+                        // heartbeat heard): its pose is the last one known, its
+                        // velocity is not extrapolated — the reference comes to
+                        // rest on that pose within the limits.
+                        let zero;
+                        let target_v = if stale {
+                            zero = DVector::zeros(target.v.len());
+                            &zero
+                        } else {
+                            &target.v
+                        };
                         // Eq. (3): u = K^P(μ^x − x) + K^V(μ^ẋ − ẋ).
                         let g = &self.teleop_gains;
                         let u = &g.stiffness * (&target.x - &reference.x)
-                            + &g.damping * (&target.v - &reference.v);
-                        let next = if target.has_velocity {
-                            // The target's motion is known: never arrive faster
-                            // than braking can stop on it (anti-windup).
-                            limits.step_toward(&reference, &u, &target.x, &target.v, t)
+                            + &g.damping * (target_v - &reference.v);
+                        let next = if stale || target.has_velocity {
+                            // The target's motion is known (given, or at rest):
+                            // never arrive faster than braking can stop on it
+                            // (anti-windup).
+                            limits.step_toward(&reference, &u, &target.x, target_v, t)
                         } else {
                             limits.step(&reference, &u, t)
                         };
                         // No faster than a protective stop can stop within the
-                        // tip distance, should this command be the last.
+                        // tip distance, should the link die now.
                         protective.cap(limits, &reference, next, t)
                     }
                     _ => protective.stop_step(limits, &reference, t),

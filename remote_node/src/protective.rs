@@ -1,4 +1,5 @@
-//! The protective stop on a stale teleop command (issue 20, item 5): a
+//! The protective stop on a stale teleop command on a dead link — no command
+//! and no heartbeat for `command_timeout` (issue 20, item 5): a
 //! controlled stop with the drives on (IEC 60204-1 stop category 2, as an
 //! industrial controller's protective stop), harder than the normal limits,
 //! after which the arm holds where it stopped.

@@ -288,3 +288,77 @@ fn twenty_cuts() {
     }
     assert_eq!(failed, 0);
 }
+
+/// What the teleop speed cap costs: the hot-stab held-out demonstrations played
+/// as teleop commands, the tip gap between the reference and the mirrored
+/// command at every tick (mean, max, m), and the demonstration's fastest tip, m/s.
+fn teleop_lag(params: &RemoteParams, name: &str) -> (f64, f64, f64) {
+    let check = hotstab_check();
+    let demo = &check.receptacles[name].held_out;
+    let t0: Nanos = 1_000 * MS;
+    let start_play = t0 + 500 * MS;
+    let dt_demo = (check.dt * 1e9) as Nanos;
+    let end = start_play + demo.len() as Nanos * dt_demo;
+    let mut c = controller(params, t0);
+    let mut arm = SimArm::new(mirror_joints(&NEUTRAL));
+    let mut trace = Trace::default();
+    let (mut gaps, mut fastest) = (Vec::new(), 0.0f64);
+    let mut t = t0;
+    while t < end {
+        if t.is_multiple_of(50 * MS) {
+            c.handle_heartbeat(t);
+        }
+        let mut target = None;
+        if t >= start_play {
+            let i = ((t - start_play) / dt_demo) as usize;
+            let v: Vec<f64> = if i > 0 {
+                (0..7)
+                    .map(|j| (demo[i][j] - demo[i - 1][j]) / check.dt)
+                    .collect()
+            } else {
+                vec![0.0; 7]
+            };
+            if i > 0 {
+                let q = mirror_joints(&demo[i]);
+                let p = mirror_joints(&demo[i - 1]);
+                fastest = fastest.max((tip(&q) - tip(&p)).norm() / check.dt);
+            }
+            c.handle_teleop_command(t, &joint_state(&left_names(), &demo[i], &v))
+                .unwrap();
+            target = Some(mirror_joints(&demo[i]));
+        }
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        if let Some(cmd) = poll(&mut c, t, &mut trace) {
+            arm.held = Some(cmd);
+        }
+        if let (Some(q), Some(r)) = (target, c.reference()) {
+            let x: Vec<f64> = r.x.iter().copied().collect();
+            gaps.push((tip(&x) - tip(&q)).norm());
+        }
+        t += 10 * MS;
+    }
+    let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
+    (mean, gaps.iter().copied().fold(0.0, f64::max), fastest)
+}
+
+#[test]
+fn what_the_speed_cap_costs_in_teleop() {
+    let capped = RemoteParams::default();
+    let uncapped = RemoteParams {
+        protective_tip_distance: 1.0,
+        ..RemoteParams::default()
+    };
+    for name in ["A", "B", "C"] {
+        let (m0, x0, fastest) = teleop_lag(&uncapped, name);
+        let (m1, x1, _) = teleop_lag(&capped, name);
+        println!(
+            "receptacle {name}: fastest tip {fastest:.2} m/s; teleop tip gap mean/max \
+             {:.2}/{:.2} cm with tip_distance 1 m, {:.2}/{:.2} cm with 0.02 m",
+            m0 * 100.0,
+            x0 * 100.0,
+            m1 * 100.0,
+            x1 * 100.0
+        );
+    }
+}

@@ -178,7 +178,9 @@ proptest! {
     ) {
         let params = RemoteParams::default();
         let motion = Move { distance: 1.5, speed };
-        let ms = 1_500 + ((motion.distance / speed + speed / A_MAX) * 1e3) as u64;
+        // 2 s more than the operator takes: the teleop speed cap of the
+        // protective stop (issue 20) makes the arm lag a fast s0.
+        let ms = 3_500 + ((motion.distance / speed + speed / A_MAX) * 1e3) as u64;
         let (steady, _) = run(&params, motion, ms, |_| true, |_| true);
         let baseline = peak_after(&steady, 0) - motion.distance;
         let gap = (gap_start * MS)..((gap_start + gap_ms) * MS);
