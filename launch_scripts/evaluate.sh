@@ -9,8 +9,11 @@
 # the remote is told the target receptacle; --goal intent sends it as the operator's
 # intent with the heartbeat instead; --goal inferred makes the remote infer it from
 # its own motion (committing only when sure, else waiting at the branch point).
+# --sensor ARM SIGMA BITS (repeatable; ARM operator|remote) makes the simulator publish
+# that arm's joint positions with white noise of SIGMA rad and BITS-bit quantisation
+# (0: none), e.g. --sensor operator 0.001 14 (issue 19); end points stay the true ones.
 #
 #   launch_scripts/evaluate.sh [--trials N] [--seed N] [--out DIR] [--goal explicit|intent|inferred]
-#                              [--phases LO HI]
+#                              [--phases LO HI] [--sensor operator|remote SIGMA BITS]...
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 run_scenario evaluate "$@"

@@ -21,6 +21,23 @@ def only_loopback():
     return [name for _, name in socket.if_nameindex()] == ["lo"]
 
 
+ARMS = {"operator": "left", "left": "left", "remote": "right", "right": "right"}
+
+
+def parse_sensors(specs):
+    """`--sensor ARM SIGMA BITS` triples as {"left"|"right": (sigma, bits)}, checked
+    (world.sim.check_sensors); ValueError naming what was wrong."""
+    from world.sim import check_sensors
+    out = {}
+    for arm, sigma, bits in specs:
+        if arm not in ARMS:
+            raise ValueError(f"--sensor: the arm must be one of {', '.join(ARMS)}, not {arm!r}")
+        if ARMS[arm] in out:
+            raise ValueError(f"--sensor: the {ARMS[arm]} arm is given twice")
+        out[ARMS[arm]] = (sigma, bits)
+    return check_sensors(out)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m scenario", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -53,6 +70,11 @@ def main(argv=None):
                    help="range of the drop phase along the reach")
     p.add_argument("--operator-param", action="append", default=[], metavar="NAME:=VALUE",
                    help="override an operator_node parameter (diagnostics, e.g. lambda:=0.05)")
+    p.add_argument("--sensor", nargs=3, action="append", default=[],
+                   metavar=("ARM", "SIGMA", "BITS"),
+                   help="the simulator publishes ARM's joint positions (operator|left, "
+                        "remote|right) with white noise of SIGMA rad and BITS-bit "
+                        "quantisation (0: none), e.g. --sensor operator 0.001 14")
     p = sub.add_parser("faults", help="the fault-injection suite")
     common(p, "out/faults", 44)
     p.add_argument("--drops", type=int, default=30, help="link drops at random phases")
@@ -85,8 +107,13 @@ def main(argv=None):
         s = suites.demo(args.out, goal=args.goal, **kw)
     elif args.cmd == "evaluate":
         ops = dict(a.split(":=", 1) for a in args.operator_param)
+        try:
+            sensors = parse_sensors(args.sensor)
+        except ValueError as e:
+            parser.error(str(e))
         s = suites.evaluate(args.out, trials=args.trials, goal=args.goal,
-                            phases=tuple(args.phases), operator_params=ops or None, **kw)
+                            phases=tuple(args.phases), operator_params=ops or None,
+                            sensors=sensors or None, **kw)
     else:
         s = suites.faults(args.out, drops=args.drops, **kw)
     suites.print_table(s)

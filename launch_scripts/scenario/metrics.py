@@ -105,6 +105,12 @@ class SimRecord:
         self.right_vel = np.asarray(rvel, dtype=float).reshape(-1, 7)
         self.dt = self.meta["dt"] if self.meta else 0.01
 
+    def noisy(self, side):
+        """Whether the simulator published `side`'s positions with sensor noise or
+        quantisation (meta "sensors", world.sim --sensor)."""
+        spec = ((self.meta or {}).get("sensors") or {}).get(side)
+        return bool(spec) and (spec.get("sigma", 0) > 0 or spec.get("bits", 0) > 0)
+
     def index_at(self, mono_ns):
         """Index of the last state recorded at or before `mono_ns` (0 if none)."""
         return max(0, int(np.searchsorted(self.mono_ns, mono_ns, side="right")) - 1)

@@ -136,6 +136,11 @@ class Run:
                 t["autonomous"] = metrics.tip_path(self.sim.positions("right", t_switch,
                                                                       t_end), "right", 4)
             t["end_point"] = np.asarray(e["tip_end"])
+            if self.sim is not None and self.sim.noisy("right"):
+                # The published right-arm states carried sensor noise (world.sim
+                # --sensor): the end point is the arm's true one, from the record.
+                t["end_point"] = kin.fk(self.sim.right[self.sim.index_at(e["mono_ns"])],
+                                        "right")
             g = e.get("goal_state", -1)
             if truth is not None and self.model is not None and 0 <= g < self.model.k:
                 tip = self.goal_tips()[g]

@@ -72,7 +72,7 @@ class Session:
 
     def __init__(self, out_dir, domain_id=42, profile=None, progress=None, sim_rate=100.0,
                  heartbeat_rate=20.0, operator_params=None, remote_params=None,
-                 with_remote=True):
+                 with_remote=True, sensors=None, sensor_seed=0):
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.domain_id = domain_id
@@ -93,6 +93,10 @@ class Session:
             "resume_delay", nodes.yaml_scalar(remote_yaml, "resume_delay", 0.5)))
         self.model_file = self.out / "operator_model.json"
         self.with_remote = with_remote
+        # {"left"|"right": (sigma rad, bits)}: what the simulator's published joint
+        # states of that arm carry (world.sim --sensor); its record stays true.
+        self.sensors = dict(sensors or {})
+        self.sensor_seed = int(sensor_seed)
         self.group = ProcessGroup()
         self.events = []
         self._events_file = open(self.out / "events.jsonl", "w", encoding="utf-8")
@@ -115,9 +119,14 @@ class Session:
             raise ScenarioError(f"not built: {', '.join(missing)} (run cargo build --release "
                                 f"-p operator_node -p remote_node)")
         env = {"PYTHONPATH": os.pathsep.join([str(REPO / "tests"), str(REPO / "launch_scripts")])}
+        sensor_argv = [a for side, (sigma, bits) in sorted(self.sensors.items())
+                       for a in ("--sensor", side, sigma, bits)]
+        if sensor_argv:
+            sensor_argv += ["--sensor-seed", self.sensor_seed]
         self.sim = self.group.add(Proc("sim", [sys.executable, "-m", "world.sim", "--domain",
                                                self.domain_id, "--rate", self.sim_rate,
-                                               "--record", self.out / "sim.jsonl"],
+                                               "--record", self.out / "sim.jsonl"]
+                                       + sensor_argv,
                                        self.out / "sim.log", env=env, cwd=REPO))
         self.operator = self.group.add(Proc(
             "operator_node", nodes.operator_argv(self.model_file, fresh=True,

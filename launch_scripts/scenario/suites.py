@@ -144,17 +144,23 @@ def _rewrite(out, summary):
 # ------------------------------------------------------------------ evaluation
 def evaluate(out, trials=10, seed=1, domain_id=43, profile=None, learn_mode="stream",
              phases=(0.2, 0.8), goal="inferred", command=None, quiet=False,
-             operator_params=None):
+             operator_params=None, sensors=None):
     """Table I through the nodes: `trials` reproductions per receptacle. `goal`:
     "inferred" (the remote infers where the motion was heading) or "explicit" (the
     operator's intended receptacle is sent on /remote/goal, as the end state of the
-    model nearest to it, before each trial)."""
+    model nearest to it, before each trial). `sensors`: {"left"|"right": (sigma,
+    bits)}, the joint-state noise and quantisation the simulator publishes for that
+    arm (the operator's is the left, the remote's the right; seeded by `seed`)."""
+    sensors = dict(sensors or {})
     out = prepare(out, "evaluate", "Evaluation: Table I through the nodes", command, seed,
                   {"trials_per_receptacle": trials, "phases": list(phases), "goal": goal,
-                   "operator_params": operator_params or {}})
+                   "operator_params": operator_params or {},
+                   "sensors": {k: {"sigma": float(v[0]), "bits": int(v[1])}
+                               for k, v in sensors.items()}})
     say = Progress(quiet=quiet)
     rng = np.random.default_rng(seed + 2000)
-    with Session(out, domain_id, profile, say, operator_params=operator_params) as s:
+    with Session(out, domain_id, profile, say, operator_params=operator_params,
+                 sensors=sensors, sensor_seed=seed + 4000) as s:
         learn_default(s, seed, learn_mode)
         truth = live_truth(s)
         order = [r for _ in range(trials) for r in report.RECEPTACLES]
@@ -192,11 +198,24 @@ def _evaluate_report(out, meta):
                            f"drawn uniformly in [{phases[0]}, {phases[1]}] of the reach "
                            f"(0 = the arm starts moving, 1 = it arrives); {goal_text}."
                            + (f" Operator parameters changed: {operator_params}."
-                              if operator_params else ""))
+                              if operator_params else "")
+                           + sensor_text(meta.get("sensors")))
     summary["checks"] = demo_checks(summary) + [
         ("RMSE under 1 cm for every receptacle", all(r["rmse_cm"] < 1.0
                                                      for r in summary.get("table", [])))]
     return summary
+
+
+def sensor_text(sensors):
+    """The overview's sentence on the published joint states' noise (none: '')."""
+    if not sensors:
+        return ""
+    arm = {"left": "the operator's (left) arm", "right": "the remote's (right) arm"}
+    parts = [f"{arm[side]} with σ = {1000 * v['sigma']:g} mrad white noise"
+             + (f" and {v['bits']}-bit quantisation (2π/2^{v['bits']})" if v["bits"] else "")
+             for side, v in sorted(sensors.items())]
+    return (" The simulator publishes the joint states of " + "; ".join(parts)
+            + " (end points are taken from its true state).")
 
 
 def build_report(out):

@@ -15,6 +15,13 @@ The published velocity is the one actually achieved in the step (after the joint
 limit clamp). Physics advances a fixed `dt = 1 / rate` per step, whatever the wall
 clock does; the loop is paced to real time.
 
+Sensors (issue 19, `--sensor SIDE SIGMA BITS`, `sensors={side: (sigma, bits)}`): the
+*published* positions of that arm carry white Gaussian noise of σ = SIGMA rad and,
+if BITS > 0, the encoder's quantisation to 2π/2^BITS (`world.sensors.observe`, seeded
+by `--sensor-seed`). The physics, the commands and the record stay the true, clean
+state (the record is the ground truth); the published velocity stays the achieved one
+(a driver's filtered velocity is not modelled).
+
 Record (`--record FILE`, JSON lines, one object per line):
 
     {"kind": "meta", "rate_hz", "dt", "joints": {"left": [...], "right": [...]},
@@ -31,6 +38,7 @@ Record (`--record FILE`, JSON lines, one object per line):
 the same records are in `BaxterSim.history` and `BaxterSim.commands`.
 
     python -m world.sim --domain 5 --rate 100 --record sim.jsonl [--duration 10]
+    python -m world.sim --domain 5 --sensor left 0.001 14 --sensor right 0.001 0
 """
 
 import argparse
@@ -45,6 +53,7 @@ import numpy as np
 
 from . import kinematics as kin
 from . import ros_types as rt
+from . import sensors as sn
 
 log = logging.getLogger("world.sim")
 
@@ -106,13 +115,17 @@ class BaxterSim:
     record format of the module doc; `record` names a JSON-lines file to write too.
     `scramble_names=True` publishes the joints in another fixed order (head_pan
     first, right arm before left, shuffled), to check that peers look joints up by
-    name.
+    name. `sensors={"left": (sigma, bits), ...}`: what that arm's published
+    positions carry (see the module doc); `sensor_seed` seeds the noise.
     """
 
     def __init__(self, domain_id, rate_hz=100.0, left_start=None, right_start=None,
-                 record=None, scramble_names=False, keep_history=True):
+                 record=None, scramble_names=False, keep_history=True, sensors=None,
+                 sensor_seed=0):
         if rate_hz <= 0:
             raise ValueError("rate_hz must be positive")
+        self.sensors = check_sensors(sensors)
+        self._sensor_rng = np.random.default_rng(sensor_seed)
         self.domain_id = domain_id
         self.dt = 1.0 / rate_hz
         self.rate_hz = rate_hz
@@ -161,6 +174,7 @@ class BaxterSim:
             "kind": "meta", "rate_hz": self.rate_hz, "dt": self.dt,
             "joints": {s: a.names for s, a in self.arms.items()},
             "start": {s: a.position.tolist() for s, a in self.arms.items()},
+            "sensors": {s: {"sigma": sg, "bits": b} for s, (sg, b) in self.sensors.items()},
         })
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="baxter-sim", daemon=True)
@@ -211,10 +225,11 @@ class BaxterSim:
                                   self.arms["right"].position, [0.0]])
             vel = np.concatenate([self.arms["left"].velocity,
                                   self.arms["right"].velocity, [0.0]])
+        published = self.observed(pos)
         self._state_writer.write(rt.JointState(
             header=rt.Header(stamp=rt.now_stamp(), frame_id=""),
             name=[self.names[i] for i in self.order],
-            position=[float(pos[i]) for i in self.order],
+            position=[float(published[i]) for i in self.order],
             velocity=[float(vel[i]) for i in self.order],
             effort=[],
         ))
@@ -224,6 +239,16 @@ class BaxterSim:
             "left": {"position": pos[:7].tolist(), "velocity": vel[:7].tolist()},
             "right": {"position": pos[7:14].tolist(), "velocity": vel[7:14].tolist()},
         })
+
+    def observed(self, pos):
+        """What the joint-state topic reports of the true positions `pos` (15: left,
+        right, head): each arm with a sensor noised and quantised."""
+        out = np.array(pos, dtype=float)
+        for side, (sigma, bits) in self.sensors.items():
+            lo = 0 if side == "left" else 7
+            out[lo:lo + 7] = sn.observe(out[lo:lo + 7], self._sensor_rng, sigma=sigma,
+                                        bits=bits or None)
+        return out
 
     def _handle_command(self, side, cmd):
         arm = self.arms[side]
@@ -249,6 +274,35 @@ class BaxterSim:
             self._file.write(json.dumps(entry) + "\n")
 
 
+def check_sensors(sensors):
+    """`{side: (sigma, bits)}` checked: sides "left"/"right", σ ≥ 0 finite (rad),
+    bits a whole number 0 (none) or 1-32; a clear error otherwise."""
+    out = {}
+    for side, spec in (sensors or {}).items():
+        if side not in ("left", "right"):
+            raise ValueError(f"sensor side must be left or right, not {side!r}")
+        try:
+            sigma, bits = spec
+        except (TypeError, ValueError):
+            raise ValueError(f"sensor of the {side} arm must be (sigma, bits), not {spec!r}")
+        try:
+            sigma = float(sigma)
+        except (TypeError, ValueError):
+            sigma = math.nan
+        if not math.isfinite(sigma) or sigma < 0:
+            raise ValueError(f"sensor noise of the {side} arm must be a finite σ ≥ 0 rad, "
+                             f"not {spec[0]!r}")
+        try:
+            nbits = float(bits)
+        except (TypeError, ValueError):
+            nbits = math.nan
+        if not (math.isfinite(nbits) and nbits == int(nbits) and 0 <= nbits <= 32):
+            raise ValueError(f"encoder bits of the {side} arm must be a whole number 0 "
+                             f"(none) to 32, not {bits!r}")
+        out[side] = (sigma, int(nbits))
+    return out
+
+
 def _pose(values):
     if values is None:
         return None
@@ -270,8 +324,17 @@ def main(argv=None):
                         help="right arm start pose (default mirrored neutral)")
     parser.add_argument("--scramble-names", action="store_true",
                         help="publish joint_states in a non-standard joint order")
+    parser.add_argument("--sensor", nargs=3, action="append", default=[],
+                        metavar=("SIDE", "SIGMA", "BITS"),
+                        help="publish SIDE's positions with white noise of SIGMA rad and "
+                             "BITS-bit quantisation (0: none); the record stays true")
+    parser.add_argument("--sensor-seed", type=int, default=0, help="seed of the sensor noise")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
     args = parser.parse_args(argv)
+    try:
+        sensors = check_sensors({side: (sigma, bits) for side, sigma, bits in args.sensor})
+    except ValueError as e:
+        parser.error(str(e))
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
 
     stop = threading.Event()
@@ -279,7 +342,8 @@ def main(argv=None):
         signal.signal(sig, lambda *_: stop.set())
     sim = BaxterSim(args.domain, rate_hz=args.rate, left_start=_pose(args.left_start),
                     right_start=_pose(args.right_start), record=args.record,
-                    scramble_names=args.scramble_names, keep_history=False)
+                    scramble_names=args.scramble_names, keep_history=False,
+                    sensors=sensors, sensor_seed=args.sensor_seed)
     sim.start()
     log.info("simulating Baxter on domain %d at %g Hz", args.domain, args.rate)
     stop.wait(args.duration)

@@ -173,3 +173,39 @@ def test_sim_cli_records_and_stops_on_sigterm(domain_id, peer, tmp_path):
     assert commands and commands[0]["names"] == ["left_s0"] and commands[0]["accepted"]
     last = [x for x in lines if x["kind"] == "state"][-1]
     assert last["left"]["position"][0] == pytest.approx(0.3)
+
+
+# ----------------------------------------------------------------- sensors
+
+def test_sensor_settings_are_checked():
+    from world.sim import check_sensors
+    assert check_sensors({"left": ("0.001", "14")}) == {"left": (0.001, 14)}
+    for bad, what in (({"head": (0.001, 14)}, "side"), ({"left": (-1, 14)}, "finite"),
+                      ({"left": ("x", 14)}, "finite"), ({"left": (0.001, 3.5)}, "whole"),
+                      ({"left": (0.001, 40)}, "whole"), ({"left": 0.001}, "(sigma, bits)")):
+        with pytest.raises(ValueError, match=what):
+            check_sensors(bad)
+
+
+def test_sim_publishes_noisy_quantised_states_and_records_true_ones(domain_id, peer):
+    step = 2 * np.pi / 2 ** 14
+    with BaxterSim(domain_id, rate_hz=100, sensors={"left": (1e-3, 14), "right": (1e-3, 0)},
+                   sensor_seed=3) as sim:
+        states = rt.Collector(rt.reader(peer, STATE_TOPIC, rt.JointState))
+        assert states.wait_for(lambda v: len(v) > 200, 20)
+        states.stop()
+    js = np.array([m.position for m in states.values()])
+    true_left, true_right = kin.clamp(kin.neutral("left")), kin.clamp(kin.neutral("right"))
+    # The arms rest: the record is the true pose, always.
+    rec = [h for h in sim.history if h["kind"] == "state"]
+    assert all(h["left"]["position"] == true_left.tolist() for h in rec)
+    assert sim.history[0]["sensors"] == {"left": {"sigma": 1e-3, "bits": 14},
+                                         "right": {"sigma": 1e-3, "bits": 0}}
+    left, right = js[:, :7], js[:, 7:14]
+    # Left: on the 14-bit grid, and noisy about the true pose with σ ≈ 1 mrad.
+    np.testing.assert_allclose(left / step, np.round(left / step), atol=1e-6)
+    assert 0.8e-3 < np.std(left - true_left) < 1.2e-3
+    # Right: not quantised, σ ≈ 1 mrad; the head untouched.
+    assert not np.allclose(right / step, np.round(right / step), atol=1e-6)
+    assert 0.8e-3 < np.std(right - true_right) < 1.2e-3
+    assert np.all(js[:, 14] == 0.0)
