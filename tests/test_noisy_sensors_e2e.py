@@ -86,7 +86,10 @@ def test_the_learner_measured_the_noise(noisy_run):
     `E(Δ³y)² = σ²·[(1−a)² + (4a−3)² + (3−6a)² + (4a−1)² + a²]`, 20σ² at a = 0 and
     2.5σ² at a = 0.5. The floor's σ̂ (which divides by 20) is therefore between
     σ·√(2.5/20) = 0.35 mrad and σ; quantisation adds (2π/2¹⁴)²/12 per joint
-    (0.01 mrad²), the generators' jerk × dt³ ≤ 0.04 mrad. Bounds: [0.3, 1.2] mrad."""
+    (0.01 mrad²), the generators' jerk × dt³ ≤ 0.04 mrad. Without sensor noise the
+    floor is not 0 through the nodes: the simulator stamps its states with the wall
+    clock, and a stamp off by δ moves a sample by q̇·δ — the noise-free Table I run
+    (docs/sensors.md, load ~20) measured 0.16 mrad. Bounds: [0.3, 1.2] mrad."""
     out, _ = noisy_run
     model = json.loads((out / "operator_model.json").read_text())
     floor = model["rest_noise"]

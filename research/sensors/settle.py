@@ -5,7 +5,7 @@ remote's own arm delay or break its "settled" test (remote_node/src/autonomy.rs,
 within `settle_position` = 2 mrad of the reference on every joint, else
 `settle_timeout`).
 
-Per finished trial (mode autonomous, then hold) from the run's events and the
+Per finished trial (mode autonomous, then hold; not the waits, "goal uncertain") from the run's events and the
 simulator's record (the arm's *true* state):
 
 * arrival: the first time after which the true right arm stays within 2 mrad
@@ -40,7 +40,8 @@ def delays(run_dir):
     with open(run_dir / "events.jsonl", encoding="utf-8") as f:
         events = [json.loads(line) for line in f if line.strip()]
     for e in events:
-        if e["kind"] != "trial" or not e.get("finished") or not e.get("autonomous_ns"):
+        if (e["kind"] != "trial" or not e.get("finished") or not e.get("autonomous_ns")
+                or e.get("waited")):
             continue
         t_auto, t_hold = e["autonomous_ns"], e["hold_ns"]
         w = sim.window(t_auto, t_hold)
