@@ -9,7 +9,7 @@ Every one must end within 1 cm of its receptacle (the arm's true end point, from
 simulator's record), and the learner must have measured the noise: its noise floor
 (`rest_noise` in the model file, `σ̂² = Σ_d σ_d²`) is that of σ = 1 mrad on 7 joints
 to within the resampling's effect (see `test_the_learner_measured_the_noise`;
-measured 0.52 mrad per joint).
+measured 0.52 and 0.80 mrad per joint in two runs).
 
 The whole run is waited for on the fair-share clock (`world.waiting.run_patiently`),
 never a wall deadline. 92 s at a load of 17-19 on 2 cores (2026-12-25). Needs the node binaries
