@@ -13,6 +13,7 @@ Run inside a private network namespace:
     tests/isolated.sh .venv/bin/python -m pytest -q tests/test_chaos.py -s
 """
 
+import argparse
 import json
 import os
 import random
@@ -112,4 +113,46 @@ def test_chaos_short(tmp_path):
     assert report["violation"] is None, (report["violation"], p.stdout[-3000:], p.stderr[-2000:])
     assert p.returncode == 0, p.stderr[-3000:]
     assert sum(report["faults"].values()) >= 10, report["faults"]
-    assert all(v > 0 for k, v in report["checks"].items() if k != "receptacle"), report["checks"]
+    # checked only after a fault of their own: a teleop cut, a service call, a reset
+    drawn = ("receptacle", "services", "pre_reset_autonomy")
+    assert all(v > 0 for k, v in report["checks"].items() if k not in drawn), report["checks"]
+
+
+def a_campaign(tmp_path):
+    args = argparse.Namespace(out=str(tmp_path / "out"), teleop_within=5.0)
+    c = chaos.Campaign(args, say=lambda _: None)
+    c.model_file = tmp_path / "model.json"
+    c.model_file.write_text(json.dumps({"model_id": "new", "revision": 9}))
+    return c
+
+
+def test_autonomy_on_a_model_from_before_a_reset_is_a_violation(tmp_path):
+    c = a_campaign(tmp_path)
+    c.resets.append(("new", {"old"}))
+    # before the remote has the new model, the old one may still be in use ...
+    c.check_status((1, chaos.AUTONOMOUS, "old", 0, 0.0, 5, True))
+    assert c.violation is None
+    # ... once it used the new one, going back to the old one is a violation
+    c.check_status((2, chaos.TELEOP, "new", 3, 0.0, -1, False))
+    c.check_status((3, chaos.AUTONOMOUS, "new", 3, 0.0, 5, True))
+    assert c.violation is None and c.checks["pre_reset_autonomy"] == 1
+    c.check_status((4, chaos.AUTONOMOUS, "old", 0, 0.0, 5, True))
+    assert c.violation["invariant"] == "never autonomous on a model from before a reset"
+
+
+def test_the_share_timeline_counts_a_share_of_the_wall():
+    tl = chaos.ShareTimeline()
+    tl.mono, tl.shares = [0, 10_000_000_000], [0.0, 2.0]  # 10 s wall at a fifth of a core
+    assert abs(tl.at(5_000_000_000) - 1.0) < 1e-9
+    assert abs(tl.at(10_000_000_000) - tl.at(0) - 2.0) < 1e-9
+
+
+def test_a_stamp_offset_file(tmp_path):
+    from world import sim
+    f = tmp_path / "offset"
+    assert sim.read_offset_ns(f) == 0
+    f.write_text("-3.5\n")
+    assert sim.read_offset_ns(f) == -3_500_000_000
+    f.write_text("soon")
+    with pytest.raises(ValueError, match="offset"):
+        sim.read_offset_ns(f)

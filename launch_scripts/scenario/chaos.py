@@ -53,11 +53,13 @@ from link.twosite import AUTONOMOUS, TELEOP, TwoSites
 from scenario import metrics, nodes
 from world import hotstab
 from world import kinematics as kin
+from world.waiting import ShareClock
 
 FAULTS = {  # kind: weight
     "cut": 4, "loss_burst": 2, "kill_operator": 1, "kill_remote": 1, "stop_operator": 1,
     "stop_remote": 1, "demonstration": 2, "teleop_cut": 3, "foreign_heartbeat": 1,
     "foreign_model": 1, "disk_full": 1, "read_only": 1,
+    "reset": 1, "save": 1, "recording": 1, "clock_step": 1,
 }
 
 
@@ -78,8 +80,12 @@ def draw_plan(rng, n):
         elif kind in ("demonstration", "teleop_cut"):
             p.update(receptacle=rng.choice(sorted(hotstab.RECEPTACLES)), seed=rng.randrange(10**6),
                      phase=round(rng.uniform(0.3, 0.8), 2))
-        elif kind in ("foreign_heartbeat", "foreign_model", "disk_full", "read_only"):
+        elif kind in ("foreign_heartbeat", "foreign_model", "disk_full", "read_only",
+                      "recording"):
             p["seconds"] = round(rng.uniform(2.0, 6.0), 2)
+        elif kind == "clock_step":
+            p.update(seconds=round(rng.uniform(2.0, 6.0), 2),
+                     step_s=round(rng.choice([-1, 1]) * rng.uniform(1.0, 5.0), 2))
         plan.append((kind, p))
     return plan
 
@@ -132,6 +138,33 @@ class ModelDir:
             self.mounted = False
 
 
+class ShareTimeline:
+    """The fair-share clock (`world.waiting.ShareClock`) sampled against the
+    monotonic clock, so that the share-seconds between two monotonic instants
+    (a restore and the status that showed teleop) can be read afterwards."""
+
+    def __init__(self):
+        self.clock = ShareClock()
+        self.mono = [time.monotonic_ns()]
+        self.shares = [0.0]
+        self.lock = threading.Lock()
+
+    def sample(self):
+        with self.lock:
+            self.shares.append(self.clock.elapsed())
+            self.mono.append(time.monotonic_ns())
+
+    def at(self, mono_ns):
+        """Share-seconds at `mono_ns` (interpolated between samples)."""
+        with self.lock:
+            return float(np.interp(mono_ns, self.mono, self.shares))
+
+    def between(self, t0_ns, t1_ns):
+        """Share-seconds from `t0_ns` to `t1_ns` (monotonic ns)."""
+        self.sample()
+        return max(0.0, self.at(t1_ns) - self.at(t0_ns))
+
+
 class Campaign:
     def __init__(self, args, say):
         self.args = args
@@ -140,6 +173,7 @@ class Campaign:
         self.out.mkdir(parents=True, exist_ok=True)
         self.counts = {k: 0 for k in FAULTS}
         self.checks = {k: 0 for k in ("exits", "foreign_autonomy", "revision_on_disk",
+                                      "pre_reset_autonomy", "services",
                                       "teleop_after_restart", "memory", "receptacle",
                                       "limits", "jumps")}
         self.events = []       # restart/restore events and how long teleop took
@@ -148,8 +182,14 @@ class Campaign:
         self.violation = None
         self.expected_down = set()  # names of processes killed on purpose
         self.foreign_ids = {"intruder-model"}
+        # model ids of before a reset; superseded once the remote uses the new one
+        self.resets = []       # [(the new model id, {ids of before})]
+        self.superseded = set()
         self.saved = {}        # model id -> highest revision seen in the model file
         self.rss0 = {}
+        self.rss_growth = {}   # process name -> largest growth over its baseline, kB
+        self.share = ShareTimeline()
+        self.loads = []        # the 1-minute load average, every 10 s
         self.lock = threading.Lock()
         self.stop_monitor = threading.Event()
 
@@ -160,8 +200,11 @@ class Campaign:
         self.link = Link(self.out / "link", seed=a.seed, config=cfg).start()
         self.model_dir = ModelDir(self.out / "modeldir")
         self.model_file = self.model_dir.path / "model.json"
+        self.stamp_offset = self.out / "stamp_offset"
+        self.stamp_offset.write_text("0\n")
         self.sites = TwoSites(self.link, self.out, a.domain, profile=a.profile, say=self.say,
-                              operator_model=self.model_file)
+                              operator_model=self.model_file,
+                              sim_op_extra=["--stamp-offset-file", self.stamp_offset])
         self.sites.teleop_timeout = 120.0
         self.sites.start()
         # a restart resumes from the file (the first start was fresh)
@@ -215,9 +258,38 @@ class Campaign:
         self.saved[m["model_id"]] = max(self.saved.get(m["model_id"], -1), int(m["revision"]))
         return self.saved.get(model_id, -1)
 
+    def check_status(self, st):
+        """The invariants on one status of the remote (a tuple of
+        `RemAgent.statuses`): sessions, resets, revisions on disk."""
+        t, mode, model_id, revision = st[0], st[1], st[2], st[3]
+        if mode == AUTONOMOUS:
+            self.checks["foreign_autonomy"] += 1
+            if model_id in self.foreign_ids:
+                self.fail("never autonomous on a model of another session",
+                          f"status {st}")
+        for new_id, before in self.resets:
+            if model_id == new_id:
+                self.superseded |= before
+        if self.superseded and mode == AUTONOMOUS:
+            self.checks["pre_reset_autonomy"] += 1
+            if model_id in self.superseded:
+                self.fail("never autonomous on a model from before a reset",
+                          f"status {st}: the remote used the new model "
+                          f"already, this one is from before a reset")
+        if model_id and revision > 0:
+            self.checks["revision_on_disk"] += 1
+            if revision > self.saved.get(model_id, -1) and \
+                    revision > self.disk_revision(model_id):
+                self.fail("every revision the remote used is on disk",
+                          f"remote uses {model_id[:12]}… revision {revision}; the file "
+                          f"has {self.saved.get(model_id, -1)}")
+
     def watch(self):
         seen = 0
         while not self.stop_monitor.wait(0.05):
+            self.share.sample()
+            if len(self.share.mono) % 200 == 0:
+                self.loads.append(round(os.getloadavg()[0], 1))
             s = self.sites
             for p in (s.operator, s.remote, s.sim_op, s.sim_rem):
                 self.checks["exits"] += 1
@@ -231,19 +303,7 @@ class Campaign:
                 continue
             seen = n
             for st in statuses:
-                t, mode, model_id, revision = st[0], st[1], st[2], st[3]
-                if mode == AUTONOMOUS:
-                    self.checks["foreign_autonomy"] += 1
-                    if model_id in self.foreign_ids:
-                        self.fail("never autonomous on a model of another session",
-                                  f"status {st}")
-                if model_id and revision > 0:
-                    self.checks["revision_on_disk"] += 1
-                    if revision > self.saved.get(model_id, -1) and \
-                            revision > self.disk_revision(model_id):
-                        self.fail("every revision the remote used is on disk",
-                                  f"remote uses {model_id[:12]}… revision {revision}; the file "
-                                  f"has {self.saved.get(model_id, -1)}")
+                self.check_status(st)
             now = time.monotonic()
             for p in (s.operator, s.remote):
                 due, base = self.rss0.get(p.name, (None, None))
@@ -257,33 +317,47 @@ class Campaign:
                         self.rss0[p.name] = (due, kb)
                     continue
                 self.checks["memory"] += 1
+                self.rss_growth[p.name] = max(self.rss_growth.get(p.name, 0), kb - base)
                 if kb - base > 10 * 1024:
                     self.fail("memory within 10 MB of the start",
                               f"{p.name}: {base / 1024:.1f} MB -> {kb / 1024:.1f} MB")
 
     # ----------------------------------------------------------- faults
     def wait_teleop_newest(self, what, since_ns):
-        """Teleop with the operator's newest revision after `since_ns`: seconds."""
+        """Teleop with the operator's newest revision after `since_ns`: seconds of
+        the fair-share clock (`world.waiting`), the bound `--teleop-within`.
+
+        The bound is on the fair-share clock, not the wall: at a load of 10 on 2
+        cores the nodes get a fifth of a core each, and a restore that takes 2 s
+        alone takes 10 s of wall time (control ticks 50-600 ms late were seen at
+        load 22). A share-second is a wall second on an idle machine, so the
+        bound is the same there and never stricter anywhere. Both clocks are in
+        the event."""
         s = self.sites
         limit = max(self.args.teleop_within * 6, 60)
-        deadline = time.monotonic() + limit
+        clock = ShareClock()
+        wall_cap = time.monotonic() + 600.0  # a hung node
         st = newest = None
-        while time.monotonic() < deadline:
+        while clock.elapsed() < limit and time.monotonic() < wall_cap:
+            self.share.sample()
             newest = s.latest_revision()
             st = s.status()
             if st is not None and st[0] >= since_ns and st[1] == TELEOP and newest is not None \
                     and st[2] == newest[1] and st[3] >= newest[2]:
-                took = (st[0] - since_ns) / 1e9
-                self.events.append({"event": what, "teleop_s": round(took, 2)})
+                wall = (st[0] - since_ns) / 1e9
+                took = self.share.between(since_ns, st[0])
+                self.events.append({"event": what, "teleop_s": round(took, 2),
+                                    "wall_s": round(wall, 2)})
                 self.checks["teleop_after_restart"] += 1
                 if took > self.args.teleop_within:
                     self.fail(f"teleop with the newest model within {self.args.teleop_within} s",
-                              f"after {what}: {took:.1f} s")
+                              f"after {what}: {took:.1f} s of a fair share ({wall:.1f} s wall)")
                 return took
             time.sleep(0.05)
         self.events.append({"event": what, "teleop_s": None})
         self.fail(f"teleop with the newest model within {self.args.teleop_within} s",
-                  f"after {what}: not within {limit:.0f} s (last status: mode "
+                  f"after {what}: not within {limit:.0f} s of a fair share "
+                  f"({(time.monotonic_ns() - since_ns) / 1e9:.0f} s wall; last status: mode "
                   f"{None if st is None else st[1]}, model {None if st is None else st[2][:12]} "
                   f"revision {None if st is None else st[3]}; the operator's newest: "
                   f"{None if newest is None else (newest[1][:12], newest[2])})")
@@ -337,6 +411,59 @@ class Campaign:
             self.model_dir.read_only(True)
             time.sleep(p["seconds"])
             self.model_dir.read_only(False)
+        elif kind == "save":
+            self.service("save")
+        elif kind == "recording":
+            self.service("start_recording")
+            time.sleep(p["seconds"])
+            self.service("stop_recording")
+        elif kind == "reset":
+            self.reset()
+        elif kind == "clock_step":
+            self.clock_step(p)
+
+    def service(self, name):
+        """Calls the operator's `~/<name>` (std_srvs/Trigger, from the operator
+        site); a refusal is a violation (faults run one at a time: no
+        demonstration is running, the disk is writable)."""
+        ok, message = self.sites.op.trigger(f"/operator_node/{name}")
+        self.checks["services"] += 1
+        self.say(f"  ~/{name}: {ok} {message}")
+        if not ok:
+            self.fail("the operator's services succeed", f"~/{name}: {message}")
+        return message
+
+    def reset(self):
+        """`~/reset`, then one demonstration per receptacle taught again (the
+        operator starts over); the ids of before may not be used autonomously
+        once the remote has the new one."""
+        before = {m[1] for m in self.sites.op.models()}
+        message = self.service("reset")
+        words = message.split()
+        if len(words) < 3 or words[0] != "new" or words[1] != "model":
+            self.fail("the operator's services succeed", f"~/reset answered {message!r}")
+            return
+        new_id = words[2].rstrip(";")
+        self.resets.append((new_id, before))
+        for f in self.model_dir.path.glob(self.model_file.name + ".prev-*"):
+            f.unlink()  # the 4 MiB directory holds the current file only
+        for r in sorted(self.demos):
+            self.sites.learn(self.demos[r][0], timeout=60)
+        self.wait_teleop_newest("reset and taught again", time.monotonic_ns())
+
+    def clock_step(self, p):
+        """The operator simulator's joint-state stamps `step_s` off for `seconds`
+        while the operator's arm moves a little and back (teleop goes on)."""
+        self.stamp_offset.write_text(f"{p['step_s']}\n")
+        q = self.sites.op.current()
+        if q is not None:
+            moved = list(q)
+            moved[3] += 0.05
+            self.sites.op.move_to(moved, min(1.5, p["seconds"] / 2))
+            self.sites.op.move_to(list(q), min(1.5, p["seconds"] / 2))
+        time.sleep(p["seconds"])
+        self.stamp_offset.write_text("0\n")
+        self.wait_teleop_newest("clock step ended", time.monotonic_ns())
 
     def pick_demo(self, p):
         rng = np.random.default_rng(p["seed"])
@@ -440,11 +567,18 @@ def write_report(out, res):
     lines += [f"| {k} | {v} |" for k, v in sorted(res["faults"].items())]
     lines += ["", "| invariant | checks |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in sorted(res["checks"].items())]
+    lines += ["", "| process | memory growth over its baseline (max) |", "|---|---|"]
+    lines += [f"| {k} | {v:.2f} MB |" for k, v in sorted(res["memory_growth_mb"].items())]
     teleop = [e["teleop_s"] for e in res["events"] if e["teleop_s"] is not None]
+    wall = [e["wall_s"] for e in res["events"] if e.get("wall_s") is not None]
     if teleop:
         lines += ["", f"Teleop with the newest model after a restart or restore: "
-                      f"p50 {np.percentile(teleop, 50):.1f} s, max {max(teleop):.1f} s "
-                      f"({len(teleop)} events)."]
+                      f"p50 {np.percentile(teleop, 50):.1f} s, max {max(teleop):.1f} s of a "
+                      f"fair share (wall p50 {np.percentile(wall, 50):.1f} s, max "
+                      f"{max(wall):.1f} s; {len(teleop)} events)."]
+    if res["load_avg"]:
+        lines += [f"Load average (1 min) during the run: {min(res['load_avg'])}-"
+                  f"{max(res['load_avg'])} on {os.cpu_count()} cores."]
     if res["completions"]:
         fin = [c for c in res["completions"] if c["finished"]]
         lines += [f"Teleop cuts: {len(res['completions'])}, finished {len(fin)}, "
@@ -508,7 +642,9 @@ def main(argv=None):
     except (OSError, ValueError) as e:
         c.fail("the simulator's record is readable", str(e))
     res.update(faults=c.counts, checks=c.checks, events=c.events, completions=c.completions,
-               violation=c.violation)
+               violation=c.violation,
+               memory_growth_mb={k: round(v / 1024, 2) for k, v in c.rss_growth.items()},
+               load_avg=c.loads)
     out = Path(args.out)
     (out / "replay.json").write_text(json.dumps({"seed": args.seed, "faults": c.done_faults},
                                                 indent=1))

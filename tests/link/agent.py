@@ -12,6 +12,7 @@ which crosses network namespaces. Return values are plain data (lists, dicts,
 numbers), never DDS samples.
 
 * `OpAgent` (operator site): the demonstrator (the person at the operator's arm),
+  the operator's Trigger services (`trigger`: `~/reset`, `~/save`, recording),
   the model as published (`/hsmm/model`, read in the operator site: no link cost),
   the goal end state for a target (`scenario.session.Session.end_state_for`).
 * `RemAgent` (remote site): every `/remote/status` and every `/teleop/heartbeat`
@@ -75,6 +76,7 @@ class OpAgent:
         self._dp = rt.participant(domain_id)
         self._models = rt.Collector(rt.reader(self._dp, "/hsmm/model", rt.HsmmModel,
                                               model_log_qos()), poll_s=0.01)
+        self._triggers = {}
 
     def move_to(self, q, duration_s=1.5, dt=0.01):
         self.demo.move_to(q, duration_s, dt)
@@ -86,6 +88,15 @@ class OpAgent:
         """A demonstration between recording marks; (mark_on_ns, mark_off_ns)."""
         self.demo.play(q, dt)
         return self.demo.marks[-2][0], self.demo.marks[-1][0]
+
+    def trigger(self, service, timeout=300.0):
+        """Calls the std_srvs/Trigger service `service` ("/operator_node/reset"):
+        [success, message]."""
+        from world.trigger import TriggerClient
+        if service not in self._triggers:
+            self._triggers[service] = TriggerClient(self._dp, service)
+        ok, message = self._triggers[service].call(timeout)
+        return [ok, message]
 
     def current(self):
         q = self.demo.current()

@@ -48,7 +48,7 @@ class TwoSites:
 
     def __init__(self, link, out_dir, domain_id, profile=None, say=print,
                  operator_params=None, remote_params=None, transport="dds",
-                 static_peers=False, operator_model=None):
+                 static_peers=False, operator_model=None, sim_op_extra=()):
         self.link = link
         # "dds": the sites' DDS meets across the link (discovery by multicast);
         # "zenoh-bridge": a zenoh/DDS bridge per site, only zenoh crosses
@@ -81,6 +81,8 @@ class TwoSites:
         self.static_peers = static_peers
         # the operator's model file (its first start is fresh)
         self.operator_model = Path(operator_model or self.out / "operator_model.json")
+        # more arguments of the operator site's `world.sim` (`--stamp-offset-file`)
+        self.sim_op_extra = list(sim_op_extra)
 
     def __enter__(self):
         try:
@@ -119,7 +121,8 @@ class TwoSites:
             raise TwoSiteError(f"unknown transport {self.transport!r}")
         self.sim_op = self.group.add(Proc(
             "sim_op", L.argv("op", [sys.executable, "-m", "world.sim", "--domain", d,
-                                    "--rate", 100, "--record", self.out / "sim_op.jsonl"]),
+                                    "--rate", 100, "--record", self.out / "sim_op.jsonl"]
+                           + self.sim_op_extra),
             self.out / "sim_op.log", env=env, cwd=REPO))
         self.sim_rem = self.group.add(Proc(
             "sim_rem", L.argv("rem", [sys.executable, "-m", "link.sitesim", "--prefix",

@@ -26,6 +26,11 @@ Record (`--record FILE`, JSON lines, one object per line):
      "accepted", "reason"}                  # every command received, before the step;
                                             # non-finite values are written as null
 
+`--stamp-offset-file FILE`: a number of seconds read from FILE 10 times a second
+(missing or empty: 0) is added to the joint states' stamps — a step of the clock
+forward or back (the chaos campaign's `clock_step`); the record keeps the true
+clocks.
+
 `wall` is seconds since start on the monotonic clock, `mono_ns` that clock itself
 (CLOCK_MONOTONIC, as Rust's `Instant`, so it compares across processes). In-process,
 the same records are in `BaxterSim.history` and `BaxterSim.commands`.
@@ -40,6 +45,7 @@ import math
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -135,6 +141,8 @@ class BaxterSim:
         self._thread = None
         self._file = None
         self._t0 = 0.0
+        # added to the joint states' stamps (a step of the publisher's clock)
+        self.stamp_offset_ns = 0
 
     # ------------------------------------------------------------- observation
     def positions(self, side):
@@ -212,7 +220,8 @@ class BaxterSim:
             vel = np.concatenate([self.arms["left"].velocity,
                                   self.arms["right"].velocity, [0.0]])
         self._state_writer.write(rt.JointState(
-            header=rt.Header(stamp=rt.now_stamp(), frame_id=""),
+            header=rt.Header(stamp=rt.stamp_from_ns(time.time_ns() + self.stamp_offset_ns),
+                             frame_id=""),
             name=[self.names[i] for i in self.order],
             position=[float(pos[i]) for i in self.order],
             velocity=[float(vel[i]) for i in self.order],
@@ -257,6 +266,25 @@ def _pose(values):
     return np.array(values, dtype=float)
 
 
+def read_offset_ns(path):
+    """The stamp offset in `path`, ns: seconds as text; 0 when the file is missing or
+    empty. Anything else is an error naming the file and what it held."""
+    try:
+        text = Path(path).read_text(encoding="utf-8").strip()
+    except FileNotFoundError:
+        return 0
+    if not text:
+        return 0
+    try:
+        seconds = float(text)
+    except ValueError:
+        raise ValueError(f"{path}: a stamp offset in seconds expected, got {text[:40]!r}") \
+            from None
+    if not np.isfinite(seconds):
+        raise ValueError(f"{path}: the stamp offset must be finite, got {text[:40]!r}")
+    return int(round(seconds * 1e9))
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m world.sim", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -271,6 +299,8 @@ def main(argv=None):
     parser.add_argument("--scramble-names", action="store_true",
                         help="publish joint_states in a non-standard joint order")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--stamp-offset-file", metavar="FILE",
+                        help="seconds read from FILE (10 Hz) added to the stamps")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
 
@@ -282,7 +312,12 @@ def main(argv=None):
                     scramble_names=args.scramble_names, keep_history=False)
     sim.start()
     log.info("simulating Baxter on domain %d at %g Hz", args.domain, args.rate)
-    stop.wait(args.duration)
+    if args.stamp_offset_file is None:
+        stop.wait(args.duration)
+    else:
+        end = None if args.duration is None else time.monotonic() + args.duration
+        while not stop.wait(0.1) and (end is None or time.monotonic() < end):
+            sim.stamp_offset_ns = read_offset_ns(args.stamp_offset_file)
     sim.stop()
     log.info("stopped after %d steps", sim.step_count)
     return 0
