@@ -205,6 +205,7 @@ class Campaign:
         self.sites = TwoSites(self.link, self.out, a.domain, profile=a.profile, say=self.say,
                               operator_model=self.model_file,
                               sim_op_extra=["--stamp-offset-file", self.stamp_offset])
+        self.sites.status_reliable = False  # see link.agent.RemAgent
         self.sites.teleop_timeout = 120.0
         self.sites.start()
         # a restart resumes from the file (the first start was fresh)
@@ -347,7 +348,9 @@ class Campaign:
                 wall = (st[0] - since_ns) / 1e9
                 took = self.share.between(since_ns, st[0])
                 self.events.append({"event": what, "teleop_s": round(took, 2),
-                                    "wall_s": round(wall, 2)})
+                                    "wall_s": round(wall, 2), "since_ns": since_ns,
+                                    # what the reliable status reader heard meanwhile
+                                    "reliable_heard": s.rem.reliable_after(since_ns)})
                 self.checks["teleop_after_restart"] += 1
                 if took > self.args.teleop_within:
                     self.fail(f"teleop with the newest model within {self.args.teleop_within} s",
@@ -576,6 +579,9 @@ def write_report(out, res):
                       f"p50 {np.percentile(teleop, 50):.1f} s, max {max(teleop):.1f} s of a "
                       f"fair share (wall p50 {np.percentile(wall, 50):.1f} s, max "
                       f"{max(wall):.1f} s; {len(teleop)} events)."]
+    deaf = [e for e in res["events"] if e.get("reliable_heard") == 0]
+    lines += [f"A reliable reader of /remote/status beside the monitor's best-effort one heard "
+              f"nothing after {len(deaf)} of {len(teleop)} restarts/restores."]
     if res["load_avg"]:
         lines += [f"Load average (1 min) during the run: {min(res['load_avg'])}-"
                   f"{max(res['load_avg'])} on {os.cpu_count()} cores."]

@@ -132,13 +132,28 @@ class OpAgent:
 
 
 class RemAgent:
-    def __init__(self, domain_id, prefix=REM_PREFIX):
+    """`status_reliable=False`: the statuses come from a best-effort reader (the
+    chaos monitor's: a reliable Cyclone reader of the remote's status was seen
+    to hear nothing more after a SIGSTOP of the remote at load 20-28, while a
+    new reader heard it at once, docs/chaos.md); a reliable reader is kept
+    beside it, `reliable_after` counts what it still hears."""
+
+    def __init__(self, domain_id, prefix=REM_PREFIX, status_reliable=True):
+        from cyclonedds.core import Policy
+        from cyclonedds.qos import Qos
         from world import ros_types as rt
         from scenario.peers import Latest
         self.rt = rt
         self._dp = rt.participant(domain_id)
-        self._status = rt.Collector(rt.reader(self._dp, "/remote/status", rt.RemoteStatus),
-                                    poll_s=0.002)
+        self._status_rel = rt.Collector(rt.reader(self._dp, "/remote/status", rt.RemoteStatus),
+                                        poll_s=0.002)
+        if status_reliable:
+            self._status = self._status_rel
+        else:
+            be = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile,
+                     Policy.History.KeepLast(10), rt._XCDR1)
+            self._status = rt.Collector(
+                rt.reader(self._dp, "/remote/status", rt.RemoteStatus, be), poll_s=0.002)
         self._hb = rt.Collector(rt.reader(self._dp, "/teleop/heartbeat", rt.Header, rt.freshest()),
                                 poll_s=0.002)
         self._states = Latest(rt.reader(self._dp, f"{prefix}/joint_states", rt.JointState))
@@ -151,6 +166,11 @@ class RemAgent:
             items = self._status.samples[since:]
         return [(t, int(s.mode), s.model_id, int(s.revision), float(s.since_heartbeat),
                  int(s.goal_state), bool(s.goal_explicit)) for t, s in items]
+
+    def reliable_after(self, t_ns):
+        """How many statuses the reliable reader received after monotonic `t_ns`."""
+        with self._status_rel._lock:
+            return sum(1 for t, _ in self._status_rel.samples if t > t_ns)
 
     def heartbeats(self, since=0):
         """[(arrival mono_ns, stamp_s)] of /teleop/heartbeat from index `since`."""
@@ -177,6 +197,8 @@ class RemAgent:
 
     def close(self):
         self._status.stop()
+        if self._status_rel is not self._status:
+            self._status_rel.stop()
         self._hb.stop()
         self._states.stop()
         self.rt.close(self._dp)

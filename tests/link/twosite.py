@@ -81,6 +81,8 @@ class TwoSites:
         self.static_peers = static_peers
         # the operator's model file (its first start is fresh)
         self.operator_model = Path(operator_model or self.out / "operator_model.json")
+        # statuses from a reliable reader (False: best-effort, `agent.RemAgent`)
+        self.status_reliable = True
         # more arguments of the operator site's `world.sim` (`--stamp-offset-file`)
         self.sim_op_extra = list(sim_op_extra)
 
@@ -145,7 +147,7 @@ class TwoSites:
         m_rem = start_manager(L.ns_path("rem"), cyclone_uri(peer.get("rem")))
         self.managers = [m_op, m_rem]
         self.op = m_op.OpAgent(d)
-        self.rem = m_rem.RemAgent(d)
+        self.rem = m_rem.RemAgent(d, REM_PREFIX, self.status_reliable)
         self.operator.start()
         self.remote.start()
         self.wait(lambda: self.rem.joints() is not None, 20, "the remote site's joint states")
