@@ -152,8 +152,10 @@ class RemAgent:
         else:
             be = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile,
                      Policy.History.KeepLast(10), rt._XCDR1)
+            # a participant of its own: one topic has one QoS per participant
+            self._dp_be = rt.participant(domain_id)
             self._status = rt.Collector(
-                rt.reader(self._dp, "/remote/status", rt.RemoteStatus, be), poll_s=0.002)
+                rt.reader(self._dp_be, "/remote/status", rt.RemoteStatus, be), poll_s=0.002)
         self._hb = rt.Collector(rt.reader(self._dp, "/teleop/heartbeat", rt.Header, rt.freshest()),
                                 poll_s=0.002)
         self._states = Latest(rt.reader(self._dp, f"{prefix}/joint_states", rt.JointState))
@@ -199,6 +201,7 @@ class RemAgent:
         self._status.stop()
         if self._status_rel is not self._status:
             self._status_rel.stop()
+            self.rt.close(self._dp_be)
         self._hb.stop()
         self._states.stop()
         self.rt.close(self._dp)
