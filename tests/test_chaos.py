@@ -156,3 +156,14 @@ def test_a_stamp_offset_file(tmp_path):
     f.write_text("soon")
     with pytest.raises(ValueError, match="offset"):
         sim.read_offset_ns(f)
+
+
+def test_a_remote_deaf_to_the_heartbeats_of_its_site_is_a_violation(tmp_path):
+    c = a_campaign(tmp_path)
+    c.hb_arrivals = [int(k * 0.05e9) for k in range(2000)]  # 100 s of heartbeats at 20 Hz
+    # heard one 4 s ago (a SIGSTOP): 80 missed, no violation
+    c.check_status((int(100e9), chaos.TELEOP, "new", 3, 4.0, -1, False))
+    assert c.violation is None and c.checks["hears_heartbeats"] == 1
+    # heard none for 60 s while 1 200 reached its site
+    c.check_status((int(100e9), chaos.AUTONOMOUS, "new", 3, 60.0, 5, True))
+    assert c.violation["invariant"] == "the remote hears the heartbeats its site carries"

@@ -35,6 +35,7 @@ report.md.
 """
 
 import argparse
+import bisect
 import json
 import os
 import random
@@ -54,6 +55,10 @@ from scenario import metrics, nodes
 from world import hotstab
 from world import kinematics as kin
 from world.waiting import ShareClock
+
+# heartbeats (20 Hz) the remote's site received since the remote heard one, for
+# "the remote hears the heartbeats its site carries" (20 s of them)
+DEAF_HEARTBEATS = 400
 
 FAULTS = {  # kind: weight
     "cut": 4, "loss_burst": 2, "kill_operator": 1, "kill_remote": 1, "stop_operator": 1,
@@ -173,7 +178,7 @@ class Campaign:
         self.out.mkdir(parents=True, exist_ok=True)
         self.counts = {k: 0 for k in FAULTS}
         self.checks = {k: 0 for k in ("exits", "foreign_autonomy", "revision_on_disk",
-                                      "pre_reset_autonomy", "services",
+                                      "pre_reset_autonomy", "services", "hears_heartbeats",
                                       "teleop_after_restart", "memory", "receptacle",
                                       "limits", "jumps")}
         self.events = []       # restart/restore events and how long teleop took
@@ -185,6 +190,7 @@ class Campaign:
         # model ids of before a reset; superseded once the remote uses the new one
         self.resets = []       # [(the new model id, {ids of before})]
         self.superseded = set()
+        self.hb_arrivals = []  # arrival mono_ns of every heartbeat in the remote's site
         self.saved = {}        # model id -> highest revision seen in the model file
         self.rss0 = {}
         self.rss_growth = {}   # process name -> largest growth over its baseline, kB
@@ -263,6 +269,19 @@ class Campaign:
         """The invariants on one status of the remote (a tuple of
         `RemAgent.statuses`): sessions, resets, revisions on disk."""
         t, mode, model_id, revision = st[0], st[1], st[2], st[3]
+        # The remote hears the heartbeats its own site carries: since the last one
+        # it heard (its status's since_heartbeat), the site's monitor has not
+        # received DEAF_HEARTBEATS of them. A count of messages delivered beside
+        # it, not a time: a slow remote on a loaded machine still takes the newest
+        # (keep-last 1) at its next tick; a SIGSTOP of 4 s misses 80.
+        if st[4] > 0 and self.hb_arrivals:
+            self.checks["hears_heartbeats"] += 1
+            heard_ns = t - st[4] * 1e9  # may be -inf: none heard yet
+            missed = len(self.hb_arrivals) - bisect.bisect_right(self.hb_arrivals, heard_ns)
+            if missed >= DEAF_HEARTBEATS:
+                self.fail("the remote hears the heartbeats its site carries",
+                          f"status {st[:5]}: no heartbeat for {st[4]:.1f} s while "
+                          f"{missed} reached the remote's site")
         if mode == AUTONOMOUS:
             self.checks["foreign_autonomy"] += 1
             if model_id in self.foreign_ids:
@@ -286,7 +305,7 @@ class Campaign:
                           f"has {self.saved.get(model_id, -1)}")
 
     def watch(self):
-        seen = 0
+        seen = seen_hb = 0
         while not self.stop_monitor.wait(0.05):
             self.share.sample()
             if len(self.share.mono) % 200 == 0:
@@ -298,10 +317,13 @@ class Campaign:
                     self.fail("no exit but the injected ones",
                               f"{p.name} exited with {p.returncode()}: {p.log_tail(5)}")
             try:
-                n, _ = s.rem.counts()
+                n, n_hb = s.rem.counts()
+                beats = s.rem.heartbeats(seen_hb)
                 statuses = s.rem.statuses(seen)
             except Exception:  # the agent is busy being closed
                 continue
+            seen_hb += len(beats)
+            self.hb_arrivals.extend(b[0] for b in beats)
             seen = n
             for st in statuses:
                 self.check_status(st)
