@@ -164,6 +164,10 @@ def test_a_remote_deaf_to_the_heartbeats_of_its_site_is_a_violation(tmp_path):
     # heard one 4 s ago (a SIGSTOP): 80 missed, no violation
     c.check_status((int(100e9), chaos.TELEOP, "new", 3, 4.0, -1, False))
     assert c.violation is None and c.checks["hears_heartbeats"] == 1
+    # a status read late (the monitor's first poll reads the backlog): only the
+    # heartbeats before it count
+    c.check_status((int(10e9), chaos.TELEOP, "new", 3, 0.01, -1, False))
+    assert c.violation is None
     # heard none for 60 s while 1 200 reached its site
     c.check_status((int(100e9), chaos.AUTONOMOUS, "new", 3, 60.0, 5, True))
     assert c.violation["invariant"] == "the remote hears the heartbeats its site carries"

@@ -277,7 +277,10 @@ class Campaign:
         if st[4] > 0 and self.hb_arrivals:
             self.checks["hears_heartbeats"] += 1
             heard_ns = t - st[4] * 1e9  # may be -inf: none heard yet
-            missed = len(self.hb_arrivals) - bisect.bisect_right(self.hb_arrivals, heard_ns)
+            # the site's heartbeats between the remote's last and this status (the
+            # monitor may read a status late, after more heartbeats)
+            missed = bisect.bisect_right(self.hb_arrivals, t) - \
+                bisect.bisect_right(self.hb_arrivals, heard_ns)
             if missed >= DEAF_HEARTBEATS:
                 self.fail("the remote hears the heartbeats its site carries",
                           f"status {st[:5]}: no heartbeat for {st[4]:.1f} s while "
