@@ -215,12 +215,19 @@ class TwoSites:
         """Teach one demonstration at the operator site; wait for the remote to hold
         its last revision. Returns a record with the times."""
         before = self.latest_revision()
-        rev0 = -1 if before is None else before[2]
+        id0, rev0 = ("", -1) if before is None else (before[1], before[2])
         self.op.move_to(d_list(demo.q[0]), 1.2, demo.dt)
         time.sleep(0.5)
         on_ns, off_ns = self.op.play(d_list(demo.q), demo.dt)
-        self.wait(lambda: (self.latest_revision() or (0, 0, -1))[2] > rev0, 15,
-                  "a new model revision at the operator site")
+
+        def learned():
+            # published since the demonstration began, and newer: a later revision
+            # of the same model, or another model id (after a `~/reset` the
+            # revisions start again from 0)
+            m = self.latest_revision()
+            return m is not None and m[0] > on_ns and (m[1] != id0 or m[2] > rev0)
+
+        self.wait(learned, 15, "a new model revision at the operator site")
         time.sleep(0.6)  # the end-of-demonstration revision
         rev = self.latest_revision()
         held = self.wait_status(lambda s: s[2] == rev[1] and s[3] >= rev[2], timeout,
