@@ -12,6 +12,7 @@ which crosses network namespaces. Return values are plain data (lists, dicts,
 numbers), never DDS samples.
 
 * `OpAgent` (operator site): the demonstrator (the person at the operator's arm),
+  the operator's Trigger services (`trigger`: `~/reset`, `~/save`, recording),
   the model as published (`/hsmm/model`, read in the operator site: no link cost),
   the goal end state for a target (`scenario.session.Session.end_state_for`).
 * `RemAgent` (remote site): every `/remote/status` and every `/teleop/heartbeat`
@@ -75,6 +76,7 @@ class OpAgent:
         self._dp = rt.participant(domain_id)
         self._models = rt.Collector(rt.reader(self._dp, "/hsmm/model", rt.HsmmModel,
                                               model_log_qos()), poll_s=0.01)
+        self._triggers = {}
 
     def move_to(self, q, duration_s=1.5, dt=0.01):
         self.demo.move_to(q, duration_s, dt)
@@ -86,6 +88,15 @@ class OpAgent:
         """A demonstration between recording marks; (mark_on_ns, mark_off_ns)."""
         self.demo.play(q, dt)
         return self.demo.marks[-2][0], self.demo.marks[-1][0]
+
+    def trigger(self, service, timeout=300.0):
+        """Calls the std_srvs/Trigger service `service` ("/operator_node/reset"):
+        [success, message]."""
+        from world.trigger import TriggerClient
+        if service not in self._triggers:
+            self._triggers[service] = TriggerClient(self._dp, service)
+        ok, message = self._triggers[service].call(timeout)
+        return [ok, message]
 
     def current(self):
         q = self.demo.current()
@@ -121,13 +132,30 @@ class OpAgent:
 
 
 class RemAgent:
-    def __init__(self, domain_id, prefix=REM_PREFIX):
+    """`status_reliable=False`: the statuses come from a best-effort reader (the
+    chaos monitor's: a reliable Cyclone reader of the remote's status was seen
+    to hear nothing more after a SIGSTOP of the remote at load 20-28, while a
+    new reader heard it at once, docs/chaos.md); a reliable reader is kept
+    beside it, `reliable_after` counts what it still hears."""
+
+    def __init__(self, domain_id, prefix=REM_PREFIX, status_reliable=True):
+        from cyclonedds.core import Policy
+        from cyclonedds.qos import Qos
         from world import ros_types as rt
         from scenario.peers import Latest
         self.rt = rt
         self._dp = rt.participant(domain_id)
-        self._status = rt.Collector(rt.reader(self._dp, "/remote/status", rt.RemoteStatus),
-                                    poll_s=0.002)
+        self._status_rel = rt.Collector(rt.reader(self._dp, "/remote/status", rt.RemoteStatus),
+                                        poll_s=0.002)
+        if status_reliable:
+            self._status = self._status_rel
+        else:
+            be = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile,
+                     Policy.History.KeepLast(10), rt._XCDR1)
+            # a participant of its own: one topic has one QoS per participant
+            self._dp_be = rt.participant(domain_id)
+            self._status = rt.Collector(
+                rt.reader(self._dp_be, "/remote/status", rt.RemoteStatus, be), poll_s=0.002)
         self._hb = rt.Collector(rt.reader(self._dp, "/teleop/heartbeat", rt.Header, rt.freshest()),
                                 poll_s=0.002)
         self._states = Latest(rt.reader(self._dp, f"{prefix}/joint_states", rt.JointState))
@@ -140,6 +168,11 @@ class RemAgent:
             items = self._status.samples[since:]
         return [(t, int(s.mode), s.model_id, int(s.revision), float(s.since_heartbeat),
                  int(s.goal_state), bool(s.goal_explicit)) for t, s in items]
+
+    def reliable_after(self, t_ns):
+        """How many statuses the reliable reader received after monotonic `t_ns`."""
+        with self._status_rel._lock:
+            return sum(1 for t, _ in self._status_rel.samples if t > t_ns)
 
     def heartbeats(self, since=0):
         """[(arrival mono_ns, stamp_s)] of /teleop/heartbeat from index `since`."""
@@ -166,6 +199,9 @@ class RemAgent:
 
     def close(self):
         self._status.stop()
+        if self._status_rel is not self._status:
+            self._status_rel.stop()
+            self.rt.close(self._dp_be)
         self._hb.stop()
         self._states.stop()
         self.rt.close(self._dp)

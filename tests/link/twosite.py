@@ -48,7 +48,7 @@ class TwoSites:
 
     def __init__(self, link, out_dir, domain_id, profile=None, say=print,
                  operator_params=None, remote_params=None, transport="dds",
-                 static_peers=False, operator_model=None):
+                 static_peers=False, operator_model=None, sim_op_extra=()):
         self.link = link
         # "dds": the sites' DDS meets across the link (discovery by multicast);
         # "zenoh-bridge": a zenoh/DDS bridge per site, only zenoh crosses
@@ -81,6 +81,10 @@ class TwoSites:
         self.static_peers = static_peers
         # the operator's model file (its first start is fresh)
         self.operator_model = Path(operator_model or self.out / "operator_model.json")
+        # statuses from a reliable reader (False: best-effort, `agent.RemAgent`)
+        self.status_reliable = True
+        # more arguments of the operator site's `world.sim` (`--stamp-offset-file`)
+        self.sim_op_extra = list(sim_op_extra)
 
     def __enter__(self):
         try:
@@ -119,7 +123,8 @@ class TwoSites:
             raise TwoSiteError(f"unknown transport {self.transport!r}")
         self.sim_op = self.group.add(Proc(
             "sim_op", L.argv("op", [sys.executable, "-m", "world.sim", "--domain", d,
-                                    "--rate", 100, "--record", self.out / "sim_op.jsonl"]),
+                                    "--rate", 100, "--record", self.out / "sim_op.jsonl"]
+                           + self.sim_op_extra),
             self.out / "sim_op.log", env=env, cwd=REPO))
         self.sim_rem = self.group.add(Proc(
             "sim_rem", L.argv("rem", [sys.executable, "-m", "link.sitesim", "--prefix",
@@ -142,7 +147,7 @@ class TwoSites:
         m_rem = start_manager(L.ns_path("rem"), cyclone_uri(peer.get("rem")))
         self.managers = [m_op, m_rem]
         self.op = m_op.OpAgent(d)
-        self.rem = m_rem.RemAgent(d)
+        self.rem = m_rem.RemAgent(d, REM_PREFIX, self.status_reliable)
         self.operator.start()
         self.remote.start()
         self.wait(lambda: self.rem.joints() is not None, 20, "the remote site's joint states")
@@ -210,12 +215,19 @@ class TwoSites:
         """Teach one demonstration at the operator site; wait for the remote to hold
         its last revision. Returns a record with the times."""
         before = self.latest_revision()
-        rev0 = -1 if before is None else before[2]
+        id0, rev0 = ("", -1) if before is None else (before[1], before[2])
         self.op.move_to(d_list(demo.q[0]), 1.2, demo.dt)
         time.sleep(0.5)
         on_ns, off_ns = self.op.play(d_list(demo.q), demo.dt)
-        self.wait(lambda: (self.latest_revision() or (0, 0, -1))[2] > rev0, 15,
-                  "a new model revision at the operator site")
+
+        def learned():
+            # published since the demonstration began, and newer: a later revision
+            # of the same model, or another model id (after a `~/reset` the
+            # revisions start again from 0)
+            m = self.latest_revision()
+            return m is not None and m[0] > on_ns and (m[1] != id0 or m[2] > rev0)
+
+        self.wait(learned, 15, "a new model revision at the operator site")
         time.sleep(0.6)  # the end-of-demonstration revision
         rev = self.latest_revision()
         held = self.wait_status(lambda s: s[2] == rev[1] and s[3] >= rev[2], timeout,
