@@ -2,7 +2,11 @@
 join them (the 2-D example of the paper's Fig. 3, made here, no data files).
 
 Four letters, each one continuous stroke, side by side on a sheet (units: cm):
-"C", "U", "Z", "S". A demonstration of a letter, as a hand would draw it:
+"C", "U", "Z", "S" (`ORDER`, the sheet of the paper's Fig. 3); and two more,
+beside them (`EXTRA`): "O", a closed stroke (it ends where it began, the first
+control point's jitter is the last one's), and "alpha", a stroke that crosses
+itself (an α on its side: down through the middle, round a loop on the left and
+back through the middle). A demonstration of a letter, as a hand would draw it:
 
 * the letter's control polygon is jittered: each control point by N(0, 0.06 cm)
   per axis, the whole letter scaled by N(1, 0.04), rotated by N(0, 2 deg) and moved
@@ -38,14 +42,21 @@ SHAPES = {
           (1.8, 0.0)],
     "S": [(1.8, 1.8), (1.0, 2.0), (0.2, 1.5), (1.0, 1.0), (1.8, 0.5), (1.0, 0.0),
           (0.2, 0.2)],
+    "O": [(1.0, 2.0), (0.35, 1.75), (0.1, 1.0), (0.35, 0.25), (1.0, 0.0), (1.65, 0.25),
+          (1.9, 1.0), (1.65, 1.75), (1.0, 2.0)],
+    "alpha": [(1.9, 2.0), (1.0, 1.0), (0.4, 0.2), (0.1, 1.0), (0.4, 1.8), (1.0, 1.0),
+              (1.9, 0.0)],
 }
 ORDER = ["C", "U", "Z", "S"]
+EXTRA = ["O", "alpha"]
+LETTERS = ORDER + EXTRA
+CLOSED = {"O"}  # strokes that end where they began
 CELL = 3.0  # cm between the letters' origins
 DIMENSIONS = ["x", "y"]
 
 
 def origin(letter):
-    return np.array([CELL * ORDER.index(letter), 0.0])
+    return np.array([CELL * LETTERS.index(letter), 0.0])
 
 
 def nominal(letter):
@@ -93,6 +104,8 @@ def letter_demo(rng, letter, dt=0.01):
     """One demonstration of `letter`: an array of samples (N x 2), cm."""
     pts = np.array(SHAPES[letter], dtype=float)
     pts = pts + rng.normal(0.0, 0.06, pts.shape)
+    if letter in CLOSED:
+        pts[-1] = pts[0]
     centre = pts.mean(axis=0)
     a = np.deg2rad(rng.normal(0.0, 2.0))
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
@@ -125,8 +138,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0)
     what = ap.add_mutually_exclusive_group(required=True)
-    what.add_argument("--letter", choices=ORDER)
-    what.add_argument("--connect", nargs=2, choices=ORDER, metavar=("FROM", "TO"))
+    what.add_argument("--letter", choices=LETTERS)
+    what.add_argument("--connect", nargs=2, choices=LETTERS, metavar=("FROM", "TO"))
     ap.add_argument("--count", type=int, default=5)
     ap.add_argument("--dt", type=float, default=0.01)
     ap.add_argument("--out", required=True)
