@@ -2,9 +2,11 @@
 demonstrations, and what each costs.
 
 1. Six training demonstrations (seed 1, two per receptacle) and six held-out ones
-   (seed 2) from `world.hotstab`.
-2. Online: `hsmm learn` as Algorithm 1 (lambda 0.04, gamma 1e-4; not the operator's
-   rest-aware default). Batch:
+   (seed 2) from `world.hotstab`; with `--skill reach-and-turn` eight and eight
+   (two per goal) from `world.reachturn`.
+2. Online: `hsmm learn` as Algorithm 1 (lambda 0.04, gamma 1e-4), or with
+   `--learner operator` as the operator node learns (the lambda, gamma and rest.*
+   of config/operator_node.yaml: rest-aware, merging, progress-aware). Batch:
    `hsmm em` initialised from the online model, and from k-means++ with the same K.
 3. `hsmm compare` of online vs each EM model on the training and held-out data.
 4. Cost: online learning and EM (from the online model; a fixed number of
@@ -14,22 +16,34 @@ demonstrations, and what each costs.
 Writes `report.md`, `report.json` and `fig7_em_vs_online.svg` into `--out`.
 
     python research/em_compare.py --hsmm target/release/hsmm --out out/em_compare
+    python research/em_compare.py --learner operator --out out/em_compare_operator
 """
 
 import argparse
 import json
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from compact import operator_defaults  # noqa: E402
 from scenario.svg import GREY, LIGHT, PALETTE, Axes, Canvas
-from world import hotstab
+from world import hotstab, reachturn
 
 LAMBDA = 0.04
 GAMMA = 1e-4
+LEARNERS = {
+    "algorithm1": ["--lambda", LAMBDA, "--gamma", GAMMA],
+    "operator": operator_defaults(),
+}
+LEARNER = LEARNERS["algorithm1"]
+SKILLS = {"hot-stab": (hotstab, 2), "reach-and-turn": (reachturn, 2)}  # per goal
+SKILL = SKILLS["hot-stab"]
 
 
 def run_rss(args):
@@ -57,13 +71,12 @@ def hsmm(binary, *args):
 
 
 def demos_file(path, demos):
-    hotstab.write_demonstrations(path, demos)
+    Path(path).write_text(json.dumps(SKILL[0].demonstrations_json(demos)))
     return path
 
 
 def learn(binary, demos, out):
-    hsmm(binary, "learn", "--demos", demos, "--lambda", LAMBDA, "--gamma", GAMMA,
-         "--model-id", "online", "--out", out)
+    hsmm(binary, "learn", "--demos", demos, *LEARNER, "--model-id", "online", "--out", out)
     return out
 
 
@@ -81,8 +94,9 @@ def compare(binary, a, b, demos):
 def run(binary, out_dir, scales=(1, 4, 16), max_iter=100, cost_iter=5):
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    train = hotstab.generate(seed=1, per_receptacle=2)
-    held = hotstab.generate(seed=2, per_receptacle=2)
+    gen, per_goal = SKILL
+    train = gen.generate(seed=1, per_receptacle=per_goal)
+    held = gen.generate(seed=2, per_receptacle=per_goal)
     train_path = demos_file(out / "train.json", train)
     held_path = demos_file(out / "held_out.json", held)
     online = learn(binary, train_path, out / "online.json")
@@ -104,12 +118,12 @@ def run(binary, out_dir, scales=(1, 4, 16), max_iter=100, cost_iter=5):
     for scale in scales:
         demos = list(train)
         for extra in range(scale - 1):
-            demos += hotstab.generate(seed=11 + extra, per_receptacle=2)
+            demos += gen.generate(seed=11 + extra, per_receptacle=per_goal)
         path = demos_file(out / f"cost_{scale}x.json", demos)
         samples = sum(len(d.q) for d in demos)
         model = out / f"cost_{scale}x_online.json"
-        t_online, rss_online = run_rss([binary, "learn", "--demos", path, "--lambda", LAMBDA,
-                                        "--gamma", GAMMA, "--out", model])
+        t_online, rss_online = run_rss([binary, "learn", "--demos", path, *LEARNER,
+                                        "--out", model])
         report = out / f"cost_{scale}x_em.report.json"
         t_em, rss_em = run_rss([binary, "em", "--demos", path, "--init", model, "--gamma", GAMMA,
                                 "--max-iter", cost_iter, "--tolerance", 0,
@@ -123,19 +137,21 @@ def run(binary, out_dir, scales=(1, 4, 16), max_iter=100, cost_iter=5):
                      "em_iterations": len(r["log_likelihoods"]) - 1,
                      "em_seconds_per_iteration": r["seconds"] / (len(r["log_likelihoods"]) - 1),
                      "em_peak_mib": rss_em})
-    report = {"lambda": LAMBDA, "gamma": GAMMA, "states": k, "runs": runs, "table": table,
+    report = {"learner": [str(a) for a in LEARNER], "lambda": LAMBDA, "gamma": GAMMA,
+              "states": k, "runs": runs, "table": table,
               "cost": cost}
     (out / "report.json").write_text(json.dumps(report, indent=1))
     (out / "report.md").write_text(markdown(report))
-    figure(out, train, [("online (Alg. 1)", online),
+    figure(out, train, [("online (Alg. 1)" if LEARNER == LEARNERS["algorithm1"]
+                         else "online (operator)", online),
                         ("EM from the online model", out / "em_from_online.json"),
                         ("EM from k-means++", out / "em_from_kmeans.json")], report)
     return report
 
 
 def markdown(r):
-    lines = [f"K = {r['states']} (online, lambda = {r['lambda']}, gamma = {r['gamma']}; "
-             "EM with the same K and gamma)", "",
+    lines = [f"K = {r['states']} (online: hsmm learn {' '.join(r['learner'])}; "
+             f"EM with the same K and gamma = {r['gamma']})", "",
              "| model | log-lik./sample, training (HSMM) | held-out (HSMM) | training (GMM) "
              "| held-out (GMM) | EM iterations | matched-mean distance, mean / max (rad) |",
              "|---|---|---|---|---|---|---|"]
@@ -170,11 +186,12 @@ def figure(out, train, models, report):
     training demonstrations, plus the log-likelihood table as bars."""
     x = np.concatenate([d.q for d in train])
     dims = list(np.argsort(-x.var(axis=0))[:2])
-    names = hotstab.demonstrations_json(train)["dimension_names"]
+    names = SKILL[0].demonstrations_json(train)["dimension_names"]
     lo, hi = x[:, dims].min(axis=0), x[:, dims].max(axis=0)
     pad = 0.08 * (hi - lo)
     w, h = 1000, 640
-    c = Canvas(w, h, title="Fig. 7: online learning vs batch HSMM EM (hot-stab, joint space)")
+    skill = next(k for k, v in SKILLS.items() if v is SKILL)
+    c = Canvas(w, h, title=f"Fig. 7: online learning vs batch HSMM EM ({skill}, joint space)")
     for n, (title, path) in enumerate(models):
         m = json.loads(Path(path).read_text())
         ax = Axes(c, (70 + n * 315, 60, 260, 260), xlim=(lo[0] - pad[0], hi[0] + pad[0]),
@@ -215,7 +232,16 @@ def main():
     ap.add_argument("--max-iter", type=int, default=100)
     ap.add_argument("--cost-iter", type=int, default=5)
     ap.add_argument("--scales", type=int, nargs="+", default=[1, 4, 16])
+    ap.add_argument("--learner", choices=sorted(LEARNERS), default="algorithm1",
+                    help="the online learner: Algorithm 1 at lambda 0.04, or the operator "
+                         "node's defaults (config/operator_node.yaml)")
+    ap.add_argument("--skill", choices=sorted(SKILLS), default="hot-stab",
+                    help="hot-stab (6 training demonstrations) or reach-and-turn (8), two "
+                         "per goal")
     args = ap.parse_args()
+    global LEARNER, SKILL
+    LEARNER = LEARNERS[args.learner]
+    SKILL = SKILLS[args.skill]
     r = run(args.hsmm, args.out, tuple(args.scales), args.max_iter, args.cost_iter)
     print((Path(args.out) / "report.md").read_text())
 
