@@ -167,6 +167,12 @@ enum Command {
         /// Start position, D numbers (the start state is the most likely one for it).
         #[arg(long, num_args = 1.., allow_negative_numbers = true, required = true)]
         start: Vec<f64>,
+        /// Begin the state sequence in this state (its stay fresh) instead of the
+        /// situation of --start; the arm still starts at --start. For a task whose
+        /// start and end share a pose (a closed stroke, a loop), where one sample
+        /// cannot tell the start state from the end state.
+        #[arg(long)]
+        start_state: Option<usize>,
         #[command(flatten)]
         generation: GenerationArgs,
         #[command(flatten)]
@@ -734,6 +740,7 @@ fn run(cli: Cli) -> Result<()> {
             model,
             steps,
             start,
+            start_state,
             generation,
             lqr,
         } => {
@@ -746,8 +753,11 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
             let generator = generator(&m, &generation)?;
-            let situation = generator.situation(&[&start[..]]).context("--start")?;
-            let states = generate(&generator, &Start::Situation(situation), steps, &generation)?;
+            let begin = match start_state {
+                Some(s) => Start::State(s),
+                None => Start::Situation(generator.situation(&[&start[..]]).context("--start")?),
+            };
+            let states = generate(&generator, &begin, steps, &generation)?;
             let tracker = Tracker::new(&m, LqrSettings::new(lqr.r, lqr.qv)?)?;
             let x0 = DVector::from_vec(start);
             let rollout = tracker.rollout(&states, &x0, &DVector::zeros(x0.len()))?;
