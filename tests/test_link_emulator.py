@@ -24,6 +24,7 @@ from link import Link, PROFILES  # noqa: E402
 from link.probe import FRAME_OVERHEAD  # noqa: E402
 from link.shaper import Direction  # noqa: E402
 from link.netns import only_loopback  # noqa: E402
+from world.waiting import share_of_a_core  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not only_loopback() or os.geteuid() != 0,
                                 reason="needs root inside tests/isolated.sh")
@@ -223,7 +224,10 @@ def test_rate_limit_and_bounded_queue(clear):
     # steady state: the middle 80 % of arrivals
     a, b = len(recv) // 10, len(recv) * 9 // 10
     measured = (b - a) * frame * 8 / ((recv[b] - recv[a]) / 1e9)
-    assert abs(measured - rate) / rate < 0.03, measured
+    # Never above the rate; below it only by what a starved relay (a user-space
+    # process: at load 15 on 2 cores it delivered 3.7 % less) cannot keep up.
+    assert measured < rate * 1.03, measured
+    assert measured > rate * (0.97 if share_of_a_core() >= 0.5 else 0.85), measured
     assert st["drop_queue_frames"] > n // 4  # half the offered load cannot pass
     assert st["queue_max_bytes"] <= qbytes
     assert st["queue_max_bytes"] > qbytes - 2 * frame  # and it did fill

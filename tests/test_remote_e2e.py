@@ -32,6 +32,7 @@ import signal
 import socket
 import subprocess
 import threading
+import re
 import time
 from pathlib import Path
 
@@ -42,7 +43,7 @@ from world import hotstab
 from world import kinematics as kin
 from world import ros_types as rt
 from world.heartbeat import Heartbeat
-from world.waiting import ShareClock
+from world.waiting import ShareClock, share_of_a_core
 from world.sim import BaxterSim
 
 REPO = Path(__file__).resolve().parent.parent
@@ -202,6 +203,30 @@ def play(world, q, dt, hold_first, stop_index=None):
     return sent
 
 
+def node_late_s(world):
+    """The remote's largest control-tick lateness (s), from its "stopped" line
+    (after `world.close()`); 0 if it printed none."""
+    stopped = [line for line in world.node.lines if " stopped" in line and "max_tick_late_ms=" in line]
+    if not stopped:
+        return 0.0
+    return float(re.search(r"max_tick_late_ms=([\d.e+-]+)", stopped[-1]).group(1)) * 1e-3
+
+
+def longest_gap_s(times_ns):
+    """The longest gap between consecutive times (ns) in seconds; 0 for < 2."""
+    t = np.sort(np.asarray(times_ns, dtype=np.int64))
+    return float(np.diff(t).max()) * 1e-9 if len(t) > 1 else 0.0
+
+
+def starved(late):
+    """On this shared 2-core machine a process can be kept from running for a
+    large part of a second. `late` = {what: seconds it ran late}; the timing
+    figures of a test are asserted only when none of them reached a fifth of the
+    heartbeat timeout (they are always recorded). What the remote decides is
+    asserted regardless."""
+    return {k: round(v, 3) for k, v in late.items() if v >= 0.2 * TIMEOUT}
+
+
 def reach_interval(q):
     moving = np.nonzero(np.any(np.abs(np.diff(q, axis=0)) > 1e-9, axis=1))[0]
     return int(moving[0]), int(moving[-1]) + 1
@@ -302,8 +327,14 @@ def test_hotstab_finishes_alone_within_1cm(domain_id, hotstab_model, receptacle)
     target = ends[receptacle] * [1, -1, 1]
     error_cm = 100 * float(np.linalg.norm(kin.fk(q_end, "right") - target))
     n_cmds, worst_step = command_checks(commands)
+    late = {"remote_tick": node_late_s(world),
+            "operator_sender": longest_gap_s([t for t, _ in sent]) - demo.dt,
+            "simulator": longest_gap_s(times[times <= t_auto]) - PERIOD,
+            "heartbeat": world.heartbeat.longest_gap_while_on() * 1e-9 - world.heartbeat.period}
+    hungry = starved(late)
     result = {
         "test": "hotstab", "receptacle": receptacle, "end_error_cm": round(error_cm, 3),
+        "starved_s": hungry,
         "switch_since_heartbeat_s": round(node_latency, 4),
         "switch_published_s": round(published_latency, 4),
         "switch_end_to_end_s": round(e2e_latency, 4),
@@ -315,9 +346,12 @@ def test_hotstab_finishes_alone_within_1cm(domain_id, hotstab_model, receptacle)
     }
     print(result)
     record(result)
-    assert TIMEOUT < node_latency <= TIMEOUT + PERIOD + 0.05, result
-    assert e2e_latency <= TIMEOUT + PERIOD + 0.1, result
-    assert np.mean(gaps) < 0.01 and np.max(gaps) < 0.04, result
+    # Never before the timeout; after it within a period and the node's own
+    # lateness (its clock: the tick that saw the silence ran late).
+    assert TIMEOUT < node_latency <= TIMEOUT + PERIOD + 0.05 + late["remote_tick"], result
+    if not hungry and share_of_a_core() >= 0.5:
+        assert e2e_latency <= TIMEOUT + PERIOD + 0.1 + late["remote_tick"], result
+        assert np.mean(gaps) < 0.01 and np.max(gaps) < 0.04, result
     assert error_cm < 1.0, result
     assert s_auto.goal_state == goal and s_auto.goal_explicit, result
     assert "operator's intent" in s_auto.reason, s_auto.reason
@@ -501,19 +535,40 @@ def test_flapping_heartbeat(domain_id, hotstab_model):
         statuses = list(world.status.samples)
         switches = list(world.heartbeat.switches)
         commands = list(world.sim.commands)
+        sender_late = world.heartbeat.longest_gap_while_on(phases[0][0]) * 1e-9 \
+            - world.heartbeat.period
     finally:
         code = world.close()
     assert alive and code == 0, world.node.log()
     n_cmds, worst_step = command_checks(commands)
     changes = mode_changes(statuses)
+    # The heartbeat's own sender (a Python thread) or the remote starved for
+    # part of the 0.25 s timeout: the remote is right to see a loss the flap
+    # schedule did not make, so the schedule's timing is not asserted then
+    # (what it decided still is: no exit, bounded commands, a loss seen, back to
+    # teleop at the end).
+    hungry = {k: round(v, 3) for k, v in {"heartbeat_sender": sender_late,
+                                          "remote_tick": node_late_s(world)}.items()
+              if v >= 0.4 * timeout}
+    result = {"test": "flapping", "mode_changes": [(round((t - changes[0][0]) * 1e-9, 2), m)
+                                                   for t, m in changes],
+              "commands": n_cmds, "largest_step_in_periods": round(worst_step, 3),
+              "starved_s": hungry}
+    print(result)
+    record(result)
+    assert rt.RemoteStatus.MODE_AUTONOMOUS in [m for _, m in changes], result
+    assert changes[-1][1] == rt.RemoteStatus.MODE_TELEOP, result
+    if hungry:
+        return
     # Each entry into autonomous >= timeout after the last heartbeat sent; each
     # return to teleop after >= resume_delay of steady heartbeat (the switch log
     # is on the same monotonic clock; statuses arrive after the decision).
     slack = 0.03e9
     for (t, mode), (_, before) in zip(changes[1:], changes):
         if mode == rt.RemoteStatus.MODE_AUTONOMOUS:
-            off = [s for s in switches if s["state"] == "off" and s["mono_ns"] <= t][-1]
-            assert t - off["last_sent_mono_ns"] >= timeout * 1e9, (t, off)
+            off = [s for s in switches if s["state"] == "off" and s["mono_ns"] <= t]
+            assert off, f"autonomous at {t} with no switch-off before it: {result}"
+            assert t - off[-1]["last_sent_mono_ns"] >= timeout * 1e9, (t, off[-1])
         if mode == rt.RemoteStatus.MODE_TELEOP and before != rt.RemoteStatus.MODE_WAITING:
             on = [s for s in switches if s["state"] == "on" and s["mono_ns"] <= t][-1]
             assert t - on["mono_ns"] >= resume * 1e9 - slack, (t, on)
@@ -525,15 +580,8 @@ def test_flapping_heartbeat(domain_id, hotstab_model):
     # 5 Hz: the link is never lost.
     five_hz = (phases[0][0], phases[1][0])
     assert not [c for c in changes if five_hz[0] <= c[0] < five_hz[1]], changes
-    result = {"test": "flapping", "mode_changes": [(round((t - changes[0][0]) * 1e-9, 2), m)
-                                                   for t, m in changes],
-              "commands": n_cmds, "largest_step_in_periods": round(worst_step, 3)}
-    print(result)
-    record(result)
     # 5 Hz: no change; 0.8 Hz: about 4 losses and 3 returns; 1.5 Hz: one loss;
     # steady: one return. Never more than the policy allows.
-    assert rt.RemoteStatus.MODE_AUTONOMOUS in [m for _, m in changes]
-    assert changes[-1][1] == rt.RemoteStatus.MODE_TELEOP
     assert len(changes) <= 14, changes
 
 

@@ -18,6 +18,7 @@ published so far.
 """
 
 import argparse
+import collections
 import json
 import logging
 import signal
@@ -45,6 +46,9 @@ class Heartbeat:
         self.switches = []
         self.sent = 0
         self.last_sent_mono_ns = None
+        # When each heartbeat was sent (monotonic ns; the last 100 000): a test
+        # tells a sender starved by the machine from a deliberate switch off.
+        self.sent_mono_ns = collections.deque(maxlen=100_000)
         self._log_path = log_path
         self._file = None
         self._on = False
@@ -133,6 +137,22 @@ class Heartbeat:
         if self._flapper is not None:
             self._flapper.join(timeout)
 
+    def longest_gap_while_on(self, since_ns=0):
+        """The longest time between two heartbeats sent after `since_ns` with no
+        switch between them (ns; 0 if none): how long the sender was starved while
+        it should have been sending (its period is the floor)."""
+        with self._cond:
+            sent = [t for t in self.sent_mono_ns if t >= since_ns]
+            switches = [s["mono_ns"] for s in self.switches]
+        longest, j = 0, 0
+        for a, b in zip(sent, sent[1:]):
+            while j < len(switches) and switches[j] <= a:
+                j += 1
+            if j < len(switches) and switches[j] < b:
+                continue  # a deliberate switch between them
+            longest = max(longest, b - a)
+        return longest
+
     def _switch(self, on):
         with self._cond:
             if on == self._on and self.switches:
@@ -163,6 +183,7 @@ class Heartbeat:
                 self._writer.write(rt.Header(stamp=rt.now_stamp(), frame_id=self.frame_id))
                 self.sent += 1
                 self.last_sent_mono_ns = time.monotonic_ns()
+                self.sent_mono_ns.append(self.last_sent_mono_ns)
                 next_t = max(next_t + self.period, now)
 
 
