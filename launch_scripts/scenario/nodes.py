@@ -13,19 +13,22 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
+# Where cargo put the binaries (`CARGO_TARGET_DIR`, as cargo reads it).
+TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
 NODES = ("operator_node", "remote_node")
 
 
 def binary(name, profile=None):
-    """Path of a node binary: `target/<profile>/<name>`; without a profile the
-    release build if it exists, else the debug one."""
+    """Path of a node binary: `target/<profile>/<name>` (`$CARGO_TARGET_DIR` for
+    `target` if set); without a profile the release build if it exists, else the
+    debug one."""
     if profile:
-        return REPO / "target" / profile / name
+        return TARGET / profile / name
     for p in ("release", "debug"):
-        path = REPO / "target" / p / name
+        path = TARGET / p / name
         if path.exists():
             return path
-    return REPO / "target" / "release" / name
+    return TARGET / "release" / name
 
 
 def missing_binaries(profile=None):
