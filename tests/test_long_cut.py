@@ -13,10 +13,13 @@ as many ticks) — a count, not a time. (Not the site monitor's heartbeats: its
 Cyclone reader, made before the cut, was deaf too; a reader made after the
 restore heard the operator at once.)
 
-Fails now (2026-12-25: 1 of 1 run, the remote in hold with `since_heartbeat`
-137 s while a new reader in its site heard 9.5 heartbeats/s): marked xfail,
-strict, until the cause (RustDDS rediscovery after a lease expiry, likely) is
-fixed.
+Failed before patch 15 of vendor/PATCHES.md (2026-12-25: 2 of 2 runs; the
+remote in hold with `since_heartbeat` 137 s while a new reader in its site heard
+9.5 heartbeats/s; in the second the remote logged the operator's lease expiry
+and its rediscovery 20 s later, then no heartbeat): a side whose lease of the
+other expired took it back at its next SPDP but never matched its readers and
+writers again. Passes with it (2 of 2 runs, back in teleop 1.9 s and 6.1 s
+after the restore).
 
 About 2 minutes. Inside a private network namespace:
 
@@ -52,8 +55,6 @@ def built():
                     "--bins"], cwd=REPO, check=True)
 
 
-@pytest.mark.xfail(strict=True, reason="the remote never hears the operator again after a "
-                   "cut longer than the 50 s participant lease (docs/chaos.md, 2026-12-25)")
 def test_the_remote_hears_the_operator_after_a_cut_longer_than_the_lease(tmp_path):
     link = Link(tmp_path / "link", seed=21, config=PROFILES["dexrov"]).start()
     sites = TwoSites(link, tmp_path, 72, profile="debug", say=print)
