@@ -18,7 +18,7 @@ remote in hold with `since_heartbeat` 137 s while a new reader in its site heard
 9.5 heartbeats/s; in the second the remote logged the operator's lease expiry
 and its rediscovery 20 s later, then no heartbeat): a side whose lease of the
 other expired took it back at its next SPDP but never matched its readers and
-writers again. Passes with it (2 of 2 runs, back in teleop 1.9 s and 6.1 s
+writers again. Passes with it (3 of 3 runs, back in teleop 1.9, 6.1 and 2.5 s
 after the restore).
 
 About 2 minutes. Inside a private network namespace:
