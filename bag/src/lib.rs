@@ -4,7 +4,8 @@
 //!
 //! # Layout
 //! - [`mod@read`]: the whole file checked and decoded, or an error naming the
-//!   channel or the byte offset of what is wrong; nothing half-read.
+//!   channel or the byte offset of what is wrong; nothing half-read. Files are
+//!   bounded ([`MAX_FILE_BYTES`]) before they are read.
 //!
 //! # What is read
 //! Three topics, each optional but the joint states
@@ -23,4 +24,4 @@
 
 pub mod read;
 
-pub use read::{read, BagError, Event, Payload, Topics};
+pub use read::{read, read_file, BagError, Event, Payload, Topics, MAX_FILE_BYTES};

@@ -7,6 +7,7 @@
 //! schema or with another encoding, a message that does not decode as its type.
 
 use std::collections::HashMap;
+use std::path::Path;
 
 use mcap::records::{op, Record};
 use mcap::McapError;
@@ -145,6 +146,20 @@ pub enum BagError {
         sequence: u32,
         /// The CDR decoder's error.
         source: msgs::WireError,
+    },
+    /// The file could not be opened or read.
+    #[error("cannot read the file: {0}")]
+    Io(#[from] std::io::Error),
+    /// The file is larger than [`MAX_FILE_BYTES`]: it is read into memory whole.
+    #[error(
+        "the file has {size} bytes, more than the {max} read at most; split the recording \
+         (`ros2 bag record --max-bag-size`) or cut it (`ros2 bag convert`)"
+    )]
+    TooLarge {
+        /// The file's size.
+        size: u64,
+        /// The bound.
+        max: u64,
     },
     /// No channel of the joint-state topic.
     #[error("no channel of {topic} in the recording (its topics: {available})")]
@@ -297,6 +312,49 @@ impl Walker<'_> {
         }
         Ok(())
     }
+}
+
+/// The largest file [`read_file`] reads: 1 GiB. The file is read into memory
+/// whole and its messages decoded beside it; a 10-minute 100 Hz recording of
+/// Baxter's joint states is about 30 MB.
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// Reads the messages of `topics` out of the MCAP file at `path`, refusing a
+/// file larger than [`MAX_FILE_BYTES`] before reading it.
+///
+/// # Errors
+/// [`BagError::Io`] (no such file, a directory, no permission),
+/// [`BagError::TooLarge`], then those of [`read`].
+pub fn read_file(path: &Path, topics: &Topics) -> Result<Vec<Event>, BagError> {
+    read_file_at_most(path, topics, MAX_FILE_BYTES)
+}
+
+/// [`read_file`] with another bound (for tests).
+pub fn read_file_at_most(path: &Path, topics: &Topics, max: u64) -> Result<Vec<Event>, BagError> {
+    use std::io::Read as _;
+    let file = std::fs::File::open(path)?;
+    let meta = file.metadata()?;
+    if meta.is_dir() {
+        return Err(BagError::Io(std::io::Error::other(
+            "it is a directory: name the .mcap file inside the bag's directory",
+        )));
+    }
+    if meta.len() > max {
+        return Err(BagError::TooLarge {
+            size: meta.len(),
+            max,
+        });
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    // `take`: a file that grows while it is read stays bounded.
+    file.take(max + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max {
+        return Err(BagError::TooLarge {
+            size: bytes.len() as u64,
+            max,
+        });
+    }
+    read(&bytes, topics)
 }
 
 /// Reads the messages of `topics` out of the MCAP file `bytes`.

@@ -153,9 +153,7 @@ fn learn(a: LearnArgs) -> Result<()> {
             },
         },
     };
-    let bytes =
-        std::fs::read(&a.bag).with_context(|| format!("cannot read {}", a.bag.display()))?;
-    let events = bag::read(&bytes, &topics).with_context(|| format!("{}", a.bag.display()))?;
+    let events = bag::read_file(&a.bag, &topics).with_context(|| format!("{}", a.bag.display()))?;
     let replayed = replay::learn(settings, start, &events)?;
     let s = &replayed.stats;
     let Some(model) = replayed.model else {
