@@ -125,3 +125,14 @@ operator_node:
     trajectory_repeat_window: 10.0
     # Seconds between two warnings about the same kind of bad input.
     warn_interval: 5.0
+    # ~/learn_bag (std_srvs/Trigger) learns a recording (ros2 bag record -s mcap) on
+    # top of the model, as if its messages had arrived live: name the .mcap file
+    # here (ros2 param set /operator_node learn_bag.file /path/demo_0.mcap), then
+    # call the service. The topics are those of the recording; empty: the node's
+    # own (topics.joint_states, topics.recording, topics.demonstration). A topic
+    # the recording does not have is not read (but the joint states must be there).
+    learn_bag:
+      file: ""
+      joint_states_topic: ""
+      recording_topic: ""
+      demonstration_topic: ""

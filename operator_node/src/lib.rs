@@ -24,10 +24,14 @@
 //!   save. The only file I/O.
 //! - [`replay`]: learning from a recording (`bag::Event`s) through the same
 //!   session, for `hsmm learn --bag`.
+//! - [`learn_bag`]: the `~/learn_bag` service's core — a recording replayed on
+//!   top of the live model (off the node's loop), then adopted as its next
+//!   revision unless the live model changed meanwhile.
 //! - [`warn`]: rate-limited warnings about bad input.
 
 #![warn(missing_docs)]
 
+pub mod learn_bag;
 pub mod persist;
 pub mod replay;
 pub mod resample;

@@ -16,8 +16,10 @@
 //!
 //! Beside it: `cli` (flags and parameters into `Settings`), `startup` (resume or
 //! start fresh from the model file), `link` (the outputs: model, heartbeat,
-//! commands, saves) and `ros_services` (the node's services and parameters).
+//! commands, saves), `ros_services` (the node's services and parameters) and
+//! `bag_service` (`~/learn_bag`, on a worker thread).
 
+mod bag_service;
 mod cli;
 mod link;
 mod ros_services;
@@ -160,6 +162,7 @@ async fn serve(
     })
     .context("cannot start the model saver thread")?;
     let mut calls = pin!(triggers.calls());
+    let mut bags = bag_service::BagService::default();
     // Messages refused because they did not decode (truncated, malformed).
     let mut undecodable = 0u64;
     let mut link = Link::open(
@@ -234,11 +237,14 @@ async fn serve(
                 Err(e) => warn!("goal name message not decoded: {e}"),
             },
             Some(done) = saved.recv() => link.saved(&mut session, done, now()),
-            Some(call) = calls.next() => {
-                let name = triggers.name(&call).to_string();
-                let (ok, message) = ros_services::handle(&name, &mut session, path, now());
-                triggers.answer(call, ok, message);
+            Some(call) = calls.next() => match triggers.name(&call).to_string() {
+                name if name == bag_service::NAME => bags.call(call, &session, triggers),
+                name => {
+                    let (ok, message) = ros_services::handle(&name, &mut session, path, now());
+                    triggers.answer(call, ok, message);
+                }
             },
+            done = bags.done() => bags.finish(done, &mut session, triggers),
             Some(applied) = param_changes.recv() => match ros_services::validate(&applied.parameters) {
                 Ok(new) => session.apply_dynamic(&new),
                 Err(e) => error!("a parameter change passed validation once but not now: {e}"),
@@ -249,6 +255,7 @@ async fn serve(
     }
 
     info!("shutting down");
+    bags.shut_down(triggers);
     let models_before = link.models_sent();
     session.handle_shutdown(now());
     while let Some(out) = session.poll_output(now()) {

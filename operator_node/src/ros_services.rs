@@ -1,6 +1,7 @@
 //! The operator's ROS 2 services (binary side): its parameters for `ros2 param`
 //! and the `std_srvs/srv/Trigger` services `~/save`, `~/reset`,
-//! `~/start_recording`, `~/stop_recording`.
+//! `~/start_recording`, `~/stop_recording` (and `~/learn_bag`, answered by
+//! `bag_service`).
 
 use std::path::Path;
 
@@ -12,7 +13,14 @@ use rosnode::Parameters;
 use serde_yaml_ng::Value;
 
 /// The Trigger services, in the order [`handle`] takes them.
-pub const TRIGGERS: &[&str] = &["save", "reset", "start_recording", "stop_recording"];
+/// (`learn_bag` last: [`crate::bag_service`] answers it.)
+pub const TRIGGERS: &[&str] = &[
+    "save",
+    "reset",
+    "start_recording",
+    "stop_recording",
+    crate::bag_service::NAME,
+];
 
 /// Every parameter in effect, dynamic as the session says.
 pub fn table(config: &Config) -> Result<ParamTable> {
@@ -40,6 +48,10 @@ fn describe(name: &str) -> String {
         "dt" => "the model's sampling period (s)",
         "joints" => "the operator arm's joints, the model's dimensions",
         "model_file" => "where the model is saved and resumed from",
+        "learn_bag.file" => "the MCAP recording ~/learn_bag learns from (set it, then call the service)",
+        "learn_bag.joint_states_topic" => "its joint-state topic (empty: topics.joint_states)",
+        "learn_bag.recording_topic" => "its recording-gate topic (empty: topics.recording)",
+        "learn_bag.demonstration_topic" => "its trajectory topic (empty: topics.demonstration)",
         _ => "see config/operator_node.yaml",
     }
     .to_string()

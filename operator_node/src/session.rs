@@ -156,6 +156,10 @@ pub struct Stats {
     pub teleop_commands: u64,
     /// The last demonstration learned.
     pub last_demonstration: Option<Demonstration>,
+    /// Merges of two states (state indices above the removed one moved down).
+    pub merges: u64,
+    /// Recordings learned through `~/learn_bag` ([`OperatorSession::adopt`]).
+    pub bags: u64,
 }
 
 impl Stats {
@@ -419,8 +423,15 @@ impl OperatorSession {
 
     /// The parameters that may change while the node runs (`ros2 param set`);
     /// every other one needs a restart.
-    pub const DYNAMIC_PARAMETERS: &'static [&'static str] =
-        &["model_publish_rate", "teleop_rate", "warn_interval"];
+    pub const DYNAMIC_PARAMETERS: &'static [&'static str] = &[
+        "model_publish_rate",
+        "teleop_rate",
+        "warn_interval",
+        "learn_bag.file",
+        "learn_bag.joint_states_topic",
+        "learn_bag.recording_topic",
+        "learn_bag.demonstration_topic",
+    ];
 
     /// Takes the [`DYNAMIC_PARAMETERS`](Self::DYNAMIC_PARAMETERS) of `new` (already
     /// validated); the rest of `new` is ignored.
@@ -428,6 +439,82 @@ impl OperatorSession {
         self.settings.model_publish_interval_ns = new.model_publish_interval_ns;
         self.settings.teleop_period_ns = new.teleop_period_ns;
         self.settings.warn_interval_ns = new.warn_interval_ns;
+        self.settings.learn_bag.clone_from(&new.learn_bag);
+    }
+
+    /// Takes `learned` (a recording learned on top of this session's model,
+    /// [`crate::learn_bag`]) as the model's next revision: saved, then published,
+    /// as at the end of a demonstration. Returns the new revision.
+    ///
+    /// A declared goal keeps its state (by index when the recording merged no
+    /// states, else by its name; an unnamed one is cleared); goal names come with
+    /// the model; a pending goal name still names the next live demonstration.
+    ///
+    /// # Errors
+    /// [`Refused`](crate::learn_bag::Refused), changing nothing: a demonstration
+    /// runs, or the model is no longer the one the recording was learned on
+    /// (reset, or changed by live demonstrations).
+    pub fn adopt(
+        &mut self,
+        learned: crate::learn_bag::Learned,
+    ) -> Result<u64, crate::learn_bag::Refused> {
+        use crate::learn_bag::Refused;
+        if self.in_demonstration() || self.shutting_down {
+            return Err(Refused::Demonstration);
+        }
+        if learned.base.model_id != self.model_id() {
+            return Err(Refused::Reset {
+                from: learned.base.model_id,
+                to: self.model_id().to_string(),
+            });
+        }
+        if learned.base.revision != self.revision() {
+            return Err(Refused::Changed {
+                from: learned.base.revision,
+                to: self.revision(),
+            });
+        }
+        let mut learner =
+            OnlineLearner::from_model_capped(&learned.model, self.settings.learner.max_states())
+                .map_err(|e| Refused::Learner(e.to_string()))?;
+        learner.set_merge(self.settings.learner.rest().is_some_and(|r| r.merge));
+        let new_names = learned.model.goal_names.clone();
+        let merged = learned.stats.merges > 0;
+        self.goal = match self.goal {
+            Some(g) if !merged => Some(g),
+            Some(g) => self
+                .goal_names
+                .get(g)
+                .filter(|n| !n.is_empty())
+                .and_then(|n| new_names.iter().position(|m| m == n)),
+            None => None,
+        };
+        self.goal_names = new_names;
+        self.merged_unpublished |= merged;
+        self.learning.learner = learner;
+        self.learning.learned_samples += learned.stats.learned_samples;
+        self.learning.discarded += learned.stats.discarded;
+        self.stats.demonstrations += learned.stats.demonstrations;
+        self.stats.merges += learned.stats.merges;
+        if learned.stats.last_demonstration.is_some() {
+            self.stats.last_demonstration = learned.stats.last_demonstration;
+        }
+        self.stats.bags += 1;
+        self.save_due = true;
+        self.publish_due = true;
+        info!(
+            demonstrations = learned.stats.demonstrations,
+            samples = learned.stats.learned_samples,
+            revision = self.revision(),
+            states = self.learning.learner.state_count(),
+            "recording learned"
+        );
+        Ok(self.revision())
+    }
+
+    /// The id of the model learned now.
+    pub fn model_id(&self) -> &str {
+        self.learning.learner.model_id()
     }
 
     /// Counters.
@@ -894,6 +981,7 @@ impl OperatorSession {
             }
             self.goal = self.goal.map(|g| m.map(g));
             self.merged_unpublished = true;
+            self.stats.merges += 1;
             debug!(kept = m.kept, removed = m.removed, "states merged");
         }
     }

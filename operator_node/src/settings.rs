@@ -167,6 +167,19 @@ pub struct Config {
     pub trajectory_repeat_window: f64,
     /// Seconds between two warnings about the same kind of bad input.
     pub warn_interval: f64,
+    /// The recording `~/learn_bag` learns from: an MCAP file (`~/` is the home
+    /// directory); empty: none named yet.
+    #[serde(rename = "learn_bag.file")]
+    pub learn_bag_file: String,
+    /// The joint-state topic in that recording; empty: `topics.joint_states`.
+    #[serde(rename = "learn_bag.joint_states_topic")]
+    pub learn_bag_joint_states_topic: String,
+    /// The recording-gate topic in it; empty: `topics.recording`.
+    #[serde(rename = "learn_bag.recording_topic")]
+    pub learn_bag_recording_topic: String,
+    /// The trajectory topic in it; empty: `topics.demonstration`.
+    #[serde(rename = "learn_bag.demonstration_topic")]
+    pub learn_bag_demonstration_topic: String,
 }
 
 impl Default for Config {
@@ -219,6 +232,10 @@ impl Default for Config {
             segmentation_noise_multiple: hsmm::rest::DEFAULT_NOISE_MULTIPLE,
             trajectory_repeat_window: 10.0,
             warn_interval: 5.0,
+            learn_bag_file: String::new(),
+            learn_bag_joint_states_topic: String::new(),
+            learn_bag_recording_topic: String::new(),
+            learn_bag_demonstration_topic: String::new(),
         }
     }
 }
@@ -261,6 +278,29 @@ pub struct Topics {
     pub teleop_command: String,
     /// Topic of the model's markers, `visualization_msgs/MarkerArray` out.
     pub markers: String,
+}
+
+/// What `~/learn_bag` reads: the `learn_bag.*` parameters, the topics resolved
+/// (an empty one is the node's own).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnBag {
+    /// As configured (`~/` not yet expanded: see [`LearnBag::path`]); empty: none.
+    pub file: String,
+    /// The recording's topics.
+    pub topics: bag::Topics,
+}
+
+impl LearnBag {
+    /// The file with a leading `~/` replaced by `home`; `None` when none is named.
+    pub fn path(&self, home: Option<&std::path::Path>) -> Option<PathBuf> {
+        if self.file.is_empty() {
+            return None;
+        }
+        Some(match (self.file.strip_prefix("~/"), home) {
+            (Some(rest), Some(home)) => home.join(rest),
+            _ => PathBuf::from(&self.file),
+        })
+    }
 }
 
 /// Automatic segmentation, in grid steps of `dt`.
@@ -324,6 +364,8 @@ pub struct Settings {
     pub warn_interval_ns: u64,
     /// `None`: no markers.
     pub markers: Option<markers::MarkerSettings>,
+    /// What `~/learn_bag` learns from.
+    pub learn_bag: LearnBag,
 }
 
 impl Default for Settings {
@@ -567,6 +609,33 @@ impl Config {
         } else {
             None
         };
+        let or_own = |key: &'static str, given: &str, own: &str| -> Result<String, SettingsError> {
+            if given.is_empty() {
+                return Ok(own.to_string());
+            }
+            check_topic(key, given)?;
+            Ok(given.to_string())
+        };
+        let learn_bag = LearnBag {
+            file: self.learn_bag_file.clone(),
+            topics: bag::Topics {
+                joint_states: or_own(
+                    "learn_bag.joint_states_topic",
+                    &self.learn_bag_joint_states_topic,
+                    &topics.joint_states,
+                )?,
+                recording: Some(or_own(
+                    "learn_bag.recording_topic",
+                    &self.learn_bag_recording_topic,
+                    &topics.recording,
+                )?),
+                demonstration: Some(or_own(
+                    "learn_bag.demonstration_topic",
+                    &self.learn_bag_demonstration_topic,
+                    &topics.demonstration,
+                )?),
+            },
+        };
         Ok(Settings {
             joints: self.joints.clone(),
             dt: self.dt,
@@ -587,6 +656,7 @@ impl Config {
             repeat_window_ns: nanos(repeat.min(1e9)),
             warn_interval_ns: nanos(warn.min(1e9)),
             markers,
+            learn_bag,
         })
     }
 
@@ -743,6 +813,9 @@ mod tests {
                 c.segmentation_noise_multiple = f64::NAN
             }),
             ("model_file", |c| c.model_file = " ".into()),
+            ("learn_bag.recording_topic", |c| {
+                c.learn_bag_recording_topic = "/rec ording".into()
+            }),
         ];
         for (key, edit) in cases {
             let mut c = Config::default();
@@ -754,6 +827,27 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    #[test]
+    fn learn_bag_topics_default_to_the_nodes() {
+        let s = Config {
+            joint_states_topic: "/arm/joint_states".into(),
+            learn_bag_demonstration_topic: "/recorded/demo".into(),
+            learn_bag_file: "~/bags/a.mcap".into(),
+            ..Config::default()
+        }
+        .validate()
+        .unwrap();
+        let t = &s.learn_bag.topics;
+        assert_eq!(t.joint_states, "/arm/joint_states");
+        assert_eq!(t.recording.as_deref(), Some("/operator/recording"));
+        assert_eq!(t.demonstration.as_deref(), Some("/recorded/demo"));
+        assert_eq!(
+            s.learn_bag.path(Some(std::path::Path::new("/home/u"))),
+            Some(PathBuf::from("/home/u/bags/a.mcap"))
+        );
+        assert_eq!(Settings::default().learn_bag.path(None), None);
     }
 
     #[test]
