@@ -171,7 +171,7 @@ fn a_file_is_learned_and_a_bad_one_changes_nothing() {
     ];
     for (path, needle) in cases {
         let e = Job::new(&d.session).unwrap().learn_file(Some(path));
-        let e = e.err().expect("refused").to_string();
+        let e = e.expect_err("refused").to_string();
         assert!(
             e.contains(needle) && e.contains(&*path.to_string_lossy()),
             "{e}"
