@@ -147,9 +147,10 @@ pub enum BagError {
         /// The CDR decoder's error.
         source: msgs::WireError,
     },
-    /// The file could not be opened or read.
+    /// The file could not be opened or read (the I/O error in the message, not
+    /// as a source: said once).
     #[error("cannot read the file: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// The file is larger than [`MAX_FILE_BYTES`]: it is read into memory whole.
     #[error(
         "the file has {size} bytes, more than the {max} read at most; split the recording \
@@ -332,8 +333,8 @@ pub fn read_file(path: &Path, topics: &Topics) -> Result<Vec<Event>, BagError> {
 /// [`read_file`] with another bound (for tests).
 pub fn read_file_at_most(path: &Path, topics: &Topics, max: u64) -> Result<Vec<Event>, BagError> {
     use std::io::Read as _;
-    let file = std::fs::File::open(path)?;
-    let meta = file.metadata()?;
+    let file = std::fs::File::open(path).map_err(BagError::Io)?;
+    let meta = file.metadata().map_err(BagError::Io)?;
     if meta.is_dir() {
         return Err(BagError::Io(std::io::Error::other(
             "it is a directory: name the .mcap file inside the bag's directory",
@@ -347,7 +348,9 @@ pub fn read_file_at_most(path: &Path, topics: &Topics, max: u64) -> Result<Vec<E
     }
     let mut bytes = Vec::with_capacity(meta.len() as usize);
     // `take`: a file that grows while it is read stays bounded.
-    file.take(max + 1).read_to_end(&mut bytes)?;
+    file.take(max + 1)
+        .read_to_end(&mut bytes)
+        .map_err(BagError::Io)?;
     if bytes.len() as u64 > max {
         return Err(BagError::TooLarge {
             size: bytes.len() as u64,
