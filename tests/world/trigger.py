@@ -77,3 +77,26 @@ class TriggerClient:
                     time.sleep(0.05)
             time.sleep(0.1)
         raise TimeoutError(f"no reply from {self.service} within {timeout} s")
+
+    def call_once(self, timeout=600.0):
+        """(success, message) of one request, sent once both endpoints have
+        matched, waiting up to `timeout` s for its reply: for a service that
+        answers when its work is done (`~/learn_bag`), where a repeated request
+        would be a second call."""
+        deadline = time.monotonic() + timeout
+        while not (self.writer.get_matched_subscriptions()
+                   and self.reader.get_matched_publications()):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{self.service} never matched within {timeout} s")
+            time.sleep(0.05)
+        self.sequence += 1
+        self.writer.write(TriggerRequest(client_guid=self.guid, sequence=self.sequence))
+        while time.monotonic() < deadline:
+            for r in self.reader.take(N=10):
+                # this request's: the server repeats each reply, so copies of
+                # an earlier call's come too
+                if (getattr(r, "client_guid", None) == self.guid
+                        and r.sequence == self.sequence):
+                    return bool(r.success), str(r.message)
+            time.sleep(0.02)
+        raise TimeoutError(f"no reply from {self.service} within {timeout} s")
