@@ -114,8 +114,6 @@ def wait(what, cond, node, log, cap=600.0):
 
 
 def scenario(domain):
-    from world import ros_types as rt
-    from world.trigger import TriggerClient
     work = Path(tempfile.mkdtemp(prefix="learn-bag-"))
     model_file, bag, log_path = work / "model.json", work / "demo_0.mcap", work / "node.log"
     # The bag a year old; written before the node starts (the figure's clock
@@ -134,6 +132,18 @@ def scenario(domain):
                              # no live joint states here: beat regardless
                              "-p", "heartbeat_input_timeout:=0.0"],
                             stdout=log, stderr=subprocess.STDOUT, env=env)
+    try:
+        run(node, log, log_path, work, bag, data, counts, domain)
+    finally:
+        if node.poll() is None:  # a failed check: the node goes too
+            node.kill()
+            node.wait()
+
+
+def run(node, log, log_path, work, bag, data, counts, domain):
+    from world import ros_types as rt
+    from world.trigger import TriggerClient
+    model_file = work / "model.json"
     dp = rt.participant(domain)
     models = rt.reader(dp, "/hsmm/model", rt.HsmmModel, rt.latched())
     received = []
