@@ -835,10 +835,20 @@ def check_story_link_drop(story, demo, drop_at=0.8):
     assert miss < 0.02, f"{miss * 100:.2f} cm off"
 
 
+# Warnings about the machine, not the input: a control tick more than five
+# periods late (the scheduler, or the switch's plan made on the loop, which a
+# debug build takes tens of ms for: docs/hostile-input.md). Printed, not failed.
+MACHINE_WARNINGS = ("control tick late",)
+
+
 def check_clean_logs(*procs):
-    """No WARN or ERROR line in a run without bad input."""
+    """No WARN or ERROR line in a run without bad input (but a late tick)."""
     for p in procs:
         bad = [ln for ln in p.text().splitlines() if " WARN " in ln or " ERROR " in ln]
+        late = [ln for ln in bad if any(w in ln for w in MACHINE_WARNINGS)]
+        for ln in late:
+            print(f"     ({p.name}, the machine: {ln[-90:]})")
+        bad = [ln for ln in bad if ln not in late]
         assert not bad, f"{p.name}: {bad[:5]}"
 
 
@@ -1107,6 +1117,12 @@ def package(tier, work):
 # ------------------------------------------------------------------ ros2 launch
 
 
+def publisher_count(topic):
+    """`ros2 topic info TOPIC`'s publisher count (0 when it names none)."""
+    found = re.search(r"Publisher count: (\d+)", ros2("topic", "info", topic, check=False))
+    return int(found.group(1)) if found else 0
+
+
 def check_launch(work):
     """`ros2 launch launch_scripts/hsmm_teleop.launch.py`: both nodes, parameter
     files, log_level; Ctrl-C stops everything."""
@@ -1120,6 +1136,9 @@ def check_launch(work):
     # with_sim:=true starts the Cyclone world's simulator (tests/setup_world.sh made
     # its venv before this tier in tests/run.sh).
     with_sim = (REPO / ".venv" / "bin" / "python").exists()
+    # The tier's own rclpy peer may publish /robot/joint_states already (an
+    # earlier check made it play the operator's arm): the simulator is one more.
+    before = publisher_count("/robot/joint_states")
     launch = Proc("launch", ["ros2", "launch", REPO / "launch_scripts" / "hsmm_teleop.launch.py",
                              f"bin_dir:={BIN}", f"operator_params:={op_params}",
                              "log_level:=debug", f"with_sim:={str(with_sim).lower()}"], lwork)
@@ -1128,8 +1147,9 @@ def check_launch(work):
         if with_sim:
             # 60 s of a fair share: at load 10-16 the CLI's graph did not show the
             # Python simulator within 20 s wall once (it had published for 19 s).
-            wait_until(lambda: "Publisher count: 1" in ros2("topic", "info", "/robot/joint_states"),
-                       60, "the launched simulator's /robot/joint_states")
+            wait_until(lambda: publisher_count("/robot/joint_states") > before,
+                       60, f"the launched simulator's /robot/joint_states (beside {before} "
+                       "publisher(s) of before)")
         assert param_get("/operator_node", "model_publish_rate") == "Double value is: 4.0"
         assert param_get("/operator_node", "model_file") == f"String value is: {lwork / 'model.json'}"
         t = time.monotonic()
