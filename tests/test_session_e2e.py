@@ -29,22 +29,17 @@ import socket
 import subprocess
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from cyclonedds.core import Policy
-from cyclonedds.idl import IdlStruct
-from cyclonedds.idl import types as t
 from cyclonedds.pub import DataWriter
-from cyclonedds.qos import Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 
 import test_remote_e2e as e2e
 from world import ros_types as rt
 from world.sim import BaxterSim
+from world.trigger import TriggerRequest, TriggerResponse, service_qos
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
@@ -200,29 +195,6 @@ def test_a_foreign_top_revision_pins_nothing(domain_id, model):
 
 
 # ------------------------------------------------ ~/reset as rclpy would call it
-
-@dataclass
-class TriggerRequest(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Request_"):
-    """std_srvs/Trigger request with rmw_cyclonedds_cpp's request header."""
-
-    client_guid: t.uint64 = 0
-    sequence: t.int64 = 0
-    structure_needs_at_least_one_member: t.uint8 = 0
-
-
-@dataclass
-class TriggerResponse(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Response_"):
-    client_guid: t.uint64 = 0
-    sequence: t.int64 = 0
-    success: bool = False
-    message: str = ""
-
-
-def service_qos():
-    return Qos(Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)),
-               Policy.Durability.Volatile, Policy.History.KeepLast(10),
-               Policy.DataRepresentation(use_cdrv0_representation=True))
-
 
 def call_trigger(dp, service, timeout=30.0):
     """Calls a std_srvs/Trigger service; (success, message)."""

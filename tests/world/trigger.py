@@ -1,7 +1,8 @@
 """A `std_srvs/srv/Trigger` client on Cyclone DDS, as rclpy over
 rmw_cyclonedds_cpp would call a service (`rq<service>Request` /
-`rr<service>Reply`, the request header in the sample). The same client as
-`tests/test_session_e2e.py`'s, for the site agents (`link.agent.OpAgent.trigger`).
+`rr<service>Reply`, the request header in the sample): the types and QoS
+`tests/test_session_e2e.py` calls `~/reset` with, and the client of the site
+agents (`link.agent.OpAgent.trigger`).
 """
 
 import time
