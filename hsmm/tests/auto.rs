@@ -4,6 +4,8 @@
 //! `c = 100` (metres and centimetres) — and planar letters in cm learned with no
 //! flags get 5–20 states each.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -11,18 +13,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
 
-fn hsmm(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_hsmm"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "hsmm {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
+use common::hsmm_ok as hsmm;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hsmm-auto-{}", std::process::id()));

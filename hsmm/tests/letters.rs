@@ -15,25 +15,15 @@
 //! begun in its start state (`--start-state`: one sample at the shared pose cannot
 //! tell the start from the end).
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::Value;
 
 type P = [f64; 2];
 
-fn hsmm(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_hsmm"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "hsmm {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
+use common::hsmm_ok as hsmm;
 
 fn fixture(letter: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/letters_{letter}_seed1.json"))

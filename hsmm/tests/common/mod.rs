@@ -186,3 +186,18 @@ pub fn remap(labels: &mut [Vec<usize>], m: Merge) {
         *l = m.map(*l);
     }
 }
+
+/// Runs the `hsmm` binary of this package with `args`; its standard output.
+/// Panics, with its standard error, when it fails.
+pub fn hsmm_ok(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hsmm"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "hsmm {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
