@@ -211,12 +211,17 @@ def test_extreme_models_are_refused_with_the_loop_on_time(domain_id, model, tmp_
     late_ms = float(re.search(r"max_tick_late_ms=([\d.e+-]+)", stopped).group(1))
     late_ticks = int(re.search(r"late_ticks=(\d+)", stopped).group(1))
     loop_cpu_ms = float(re.search(r"max_iteration_cpu_ms=([\d.e+-]+)", stopped).group(1))
+    # Where that iteration's CPU went: the ticks' work before the select, and
+    # the select branch it ran.
+    loop_ticks_ms = float(re.search(r"max_iteration_ticks_ms=([\d.e+-]+)", stopped).group(1))
+    loop_branch = re.search(r'max_iteration_branch="?(\w+)', stopped).group(1)
     for line in world.node.lines:
         if "tick late" in line:
             print("  ", line[-120:])
     result = {"test": "extreme_models", "cases": count, "models_rejected": rejected,
               "node_max_tick_late_ms": round(late_ms, 1), "node_late_ticks": late_ticks,
               "node_max_iteration_cpu_ms": round(loop_cpu_ms, 2),
+              "of_which_ticks_ms": round(loop_ticks_ms, 2), "in_branch": loop_branch,
               "refused_by_limit_lines": len(refused),
               "command_gap_ms_p50": round(float(np.median(gaps)), 2),
               "command_gap_ms_p99": round(float(np.percentile(gaps, 99)), 2),

@@ -185,18 +185,50 @@ struct TeleopTarget {
     has_velocity: bool,
 }
 
-/// The goal belief of teleop being estimated, a few samples a control tick: the
-/// forward variable over the goal window costs `O(K·d_max + K²)` a sample (16 ms
-/// of CPU for the 26 samples of a K = 35 model in a debug build, more than a
-/// control period), so it is spread over the ticks of a status period.
+/// The goal belief of teleop to estimate: the forward variable over the goal
+/// window costs `O(K·d_max + K²)` a sample (16 ms of CPU for the 26 samples of
+/// a K = 35 model in a debug build, more than a control period), so it is not
+/// computed on the control loop. The caller takes it
+/// ([`RemoteController::take_belief_job`]), runs it on another thread
+/// ([`BeliefJob::run`], pure) and hands the result back
+/// ([`RemoteController::handle_belief`]).
 #[derive(Debug)]
-struct BeliefJob {
-    /// The model it was started with (dropped if another is in use).
+pub struct BeliefJob {
+    /// The model it was started with (its result is dropped if another is in
+    /// use by then).
     model: std::sync::Arc<crate::PreparedModel>,
     window: Vec<Vec<f64>>,
-    estimate: hsmm::SituationEstimate,
-    /// Samples pushed at each tick.
-    per_tick: usize,
+    weight: f64,
+}
+
+/// What a [`BeliefJob`] found: the goal posterior over the window, if the
+/// window could be explained by the model.
+#[derive(Debug)]
+pub struct BeliefEstimate {
+    model: std::sync::Arc<crate::PreparedModel>,
+    posterior: Option<Vec<(usize, f64)>>,
+}
+
+impl BeliefJob {
+    /// The goal posterior over the window (the forward filter of
+    /// [`hsmm::Generator::situation_start`], one sample at a time).
+    pub fn run(self) -> BeliefEstimate {
+        let generator = &self.model.generator;
+        let posterior = generator
+            .situation_start(self.weight)
+            .and_then(|mut estimate| {
+                for x in &self.window {
+                    generator.situation_push(&mut estimate, x)?;
+                }
+                generator.situation_finish(&estimate)
+            })
+            .ok()
+            .map(|situation| posterior_of(&self.model, &situation));
+        BeliefEstimate {
+            model: self.model,
+            posterior,
+        }
+    }
 }
 
 /// The remote node's logic (module docs).
@@ -227,7 +259,10 @@ pub struct RemoteController {
     plan: Option<Plan>,
     goal_request: Option<usize>,
     belief: Option<GoalBelief>,
+    /// A belief estimate started, for the caller to take.
     belief_job: Option<BeliefJob>,
+    /// One was taken and its result is not back yet.
+    belief_running: bool,
     next_tick: Nanos,
     next_status: Nanos,
     /// Held by the user (`~/hold`) until `~/release`.
@@ -270,6 +305,7 @@ impl RemoteController {
             plan: None,
             belief: None,
             belief_job: None,
+            belief_running: false,
             next_tick: now,
             next_status: now,
             held: false,
@@ -723,9 +759,7 @@ impl RemoteController {
             // Later than MAX_CATCH_UP periods: let the reference lag, do not burst.
             self.next_tick = now + self.settings.period;
         }
-        let command = self.tick(now, periods);
-        self.advance_belief();
-        command
+        self.tick(now, periods)
     }
 
     /// How many control periods a tick at `now` integrates: 0 when none is due,
@@ -758,7 +792,7 @@ impl RemoteController {
             if self.next_status <= now {
                 self.next_status = now + self.settings.status_period;
             }
-            if self.mode == Mode::Teleop && self.belief_job.is_none() {
+            if self.mode == Mode::Teleop && self.belief_job.is_none() && !self.belief_running {
                 self.start_belief();
             }
         }
@@ -1155,8 +1189,8 @@ impl RemoteController {
     /// In teleop: the goal the operator heads for — requested, the operator's
     /// intent, or inferred from the arm's own motion (the goal posterior over
     /// `goal_window`, as an autonomous phase would see it). Started at a status
-    /// report, estimated over the next ticks ([`BeliefJob`]): the following
-    /// report shows it.
+    /// report as a [`BeliefJob`] for the caller to run off the loop; a report
+    /// after its result is back shows it.
     fn start_belief(&mut self) {
         let Some(model) = self.models.current().cloned() else {
             return;
@@ -1165,56 +1199,38 @@ impl RemoteController {
         if window.is_empty() {
             return;
         }
-        let Ok(estimate) = model
-            .generator
-            .situation_start(self.settings.goal_evidence_weight)
-        else {
-            return;
-        };
-        // The window is at most a third of max_loop_work; done in the ticks of
-        // one status period.
-        let ticks = (self.settings.status_period / self.settings.period.max(1)).max(1) as usize;
-        let per_tick = window.len().div_ceil(ticks).max(1);
         self.belief_job = Some(BeliefJob {
             model,
             window,
-            estimate,
-            per_tick,
+            weight: self.settings.goal_evidence_weight,
         });
     }
 
-    /// The next samples of the belief being estimated, and the belief once they
-    /// are all in; dropped outside teleop or when another model is in use.
-    fn advance_belief(&mut self) {
-        let Some(mut job) = self.belief_job.take() else {
+    /// The goal belief to estimate, if one was started (at most one runs at a
+    /// time: the next starts at the first status report after its result is
+    /// handed back with [`handle_belief`](Self::handle_belief)).
+    pub fn take_belief_job(&mut self) -> Option<BeliefJob> {
+        let job = self.belief_job.take()?;
+        self.belief_running = true;
+        Some(job)
+    }
+
+    /// The result of a [`BeliefJob`] (`None`: it was lost, e.g. its thread
+    /// panicked): shown from the next report, if the node is still in teleop on
+    /// the model it was started with.
+    pub fn handle_belief(&mut self, estimate: Option<BeliefEstimate>) {
+        self.belief_running = false;
+        let Some(BeliefEstimate { model, posterior }) = estimate else {
             return;
         };
         let current = self.models.current();
-        if self.mode != Mode::Teleop
-            || !current.is_some_and(|m| std::sync::Arc::ptr_eq(m, &job.model))
+        if self.mode != Mode::Teleop || !current.is_some_and(|m| std::sync::Arc::ptr_eq(m, &model))
         {
             return;
         }
-        let from = job.estimate.samples();
-        let to = (from + job.per_tick).min(job.window.len());
-        for x in &job.window[from..to] {
-            if job
-                .model
-                .generator
-                .situation_push(&mut job.estimate, x)
-                .is_err()
-            {
-                return;
-            }
-        }
-        if to < job.window.len() {
-            self.belief_job = Some(job);
-            return;
-        }
-        let Ok(situation) = job.model.generator.situation_finish(&job.estimate) else {
+        let Some(posterior) = posterior else {
             return;
         };
-        let posterior = posterior_of(&job.model, &situation);
         let request = match self.goal_request {
             Some(g) => GoalRequest::Explicit(g),
             None => self

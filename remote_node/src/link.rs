@@ -33,8 +33,13 @@ struct Stats {
     max_tick_late: Nanos,
     /// Ticks later than one period.
     late_ticks: u64,
-    /// The most CPU time one loop iteration took, ns.
+    /// The most CPU time one loop iteration took, ns ...
     max_iteration_cpu: u64,
+    /// ... of which the ticks' work before the select (commands, status,
+    /// markers), ns ...
+    max_iteration_ticks: u64,
+    /// ... and the select branch it ran.
+    max_iteration_branch: &'static str,
     /// Joint states and teleop commands dropped for their stamp.
     bad_stamps: u64,
     /// Messages refused because their payload did not decode (truncated,
@@ -108,14 +113,25 @@ pub async fn serve(
     let mut calls = pin!(triggers.calls());
     // A model being prepared off the loop (a newer one supersedes it).
     let mut preparing: Option<Preparation> = None;
+    // The teleop goal belief being estimated off the loop.
+    let mut believing: Option<tokio::task::JoinHandle<remote_node::BeliefEstimate>> = None;
 
     let mut cpu_at_top = thread_cpu_ns();
+    let mut cpu_at_select = cpu_at_top;
+    // The select branch the last iteration ran: where its CPU time went.
+    let mut branch = "start";
     loop {
         // CPU time the loop thread spent since the last top: the work of one
         // iteration (waiting in the select costs none). Whatever the model, it
-        // must stay below a control period; the largest is logged at the end.
+        // must stay below a control period; the largest is logged at the end,
+        // split into the ticks' work before the select and the select's branch.
         let cpu = thread_cpu_ns();
-        stats.max_iteration_cpu = stats.max_iteration_cpu.max(cpu.saturating_sub(cpu_at_top));
+        let spent = cpu.saturating_sub(cpu_at_top);
+        if spent > stats.max_iteration_cpu {
+            stats.max_iteration_cpu = spent;
+            stats.max_iteration_ticks = cpu_at_select.saturating_sub(cpu_at_top);
+            stats.max_iteration_branch = branch;
+        }
         cpu_at_top = cpu;
         let t = now();
         // How late this tick runs (work on the loop, or the machine not running
@@ -172,6 +188,11 @@ pub async fn serve(
                 debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
             }
         }
+        if let Some(job) = controller.take_belief_job() {
+            // The teleop goal belief: a forward filter over the goal window, on
+            // a thread of the blocking pool (the controller runs one at a time).
+            believing = Some(tokio::task::spawn_blocking(move || job.run()));
+        }
         if let Some(m) = plan_markers.as_mut() {
             match m.poll(&controller, t) {
                 Ok(()) => {}
@@ -189,77 +210,90 @@ pub async fn serve(
                 m.next_due().min(controller.poll_timeout())
             });
         let deadline = origin + Duration::from_nanos(wake);
+        cpu_at_select = thread_cpu_ns();
         tokio::select! {
-            Some(r) = state_stream.next() => match r {
-                Ok((msg, _)) => {
-                    if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
-                        continue;
+            Some(r) = state_stream.next() => {
+                branch = "joint_states";
+                match r {
+                    Ok((msg, _)) => {
+                        if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
+                            continue;
+                        }
+                        if let Err(e) = controller.handle_joint_state(now(), &msg) {
+                            if let Some(n) = warnings.allow("joint_states", now()) {
+                                warn!(held_back = n, "ignored a joint state: {e}");
+                            }
+                        }
                     }
-                    if let Err(e) = controller.handle_joint_state(now(), &msg) {
-                        if let Some(n) = warnings.allow("joint_states", now()) {
-                            warn!(held_back = n, "ignored a joint state: {e}");
+                    Err(e) => {
+                        stats.undecodable += 1;
+                        if let Some(n) = warnings.allow("joint_state_decode", now()) {
+                            warn!(held_back = n, topic = %params.joint_states_topic, "joint state not decoded, refused: {e}");
                         }
                     }
                 }
-                Err(e) => {
-                    stats.undecodable += 1;
-                    if let Some(n) = warnings.allow("joint_state_decode", now()) {
-                        warn!(held_back = n, topic = %params.joint_states_topic, "joint state not decoded, refused: {e}");
+            }
+            Some(r) = teleop_stream.next() => {
+                branch = "teleop";
+                match r {
+                    Ok((msg, _)) => {
+                        if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
+                            continue;
+                        }
+                        if let Err(e) = controller.handle_teleop_command(now(), &msg) {
+                            if let Some(n) = warnings.allow("teleop_command", now()) {
+                                warn!(held_back = n, "ignored a teleop command: {e}");
+                            }
+                        }
                     }
-                }
-            },
-            Some(r) = teleop_stream.next() => match r {
-                Ok((msg, _)) => {
-                    if !stamp_ok(&msg, max_skew, &mut stats, &mut warnings, now()) {
-                        continue;
-                    }
-                    if let Err(e) = controller.handle_teleop_command(now(), &msg) {
-                        if let Some(n) = warnings.allow("teleop_command", now()) {
-                            warn!(held_back = n, "ignored a teleop command: {e}");
+                    Err(e) => {
+                        stats.undecodable += 1;
+                        if let Some(n) = warnings.allow("teleop_decode", now()) {
+                            warn!(held_back = n, topic = %params.teleop_command_topic, "teleop command not decoded, refused: {e}");
                         }
                     }
                 }
-                Err(e) => {
-                    stats.undecodable += 1;
-                    if let Some(n) = warnings.allow("teleop_decode", now()) {
-                        warn!(held_back = n, topic = %params.teleop_command_topic, "teleop command not decoded, refused: {e}");
+            }
+            Some(r) = heartbeat_stream.next() => {
+                branch = "heartbeat";
+                match r {
+                    Ok((beat, _)) => {
+                        if let Err(e) = controller.handle_heartbeat_from(now(), &beat.frame_id) {
+                            stats.foreign_heartbeats += 1;
+                            if let Some(n) = warnings.allow("foreign_heartbeat", now()) {
+                                warn!(held_back = n, "{}", escape(&e.to_string()));
+                            }
+                        }
                     }
-                }
-            },
-            Some(r) = heartbeat_stream.next() => match r {
-                Ok((beat, _)) => {
-                    if let Err(e) = controller.handle_heartbeat_from(now(), &beat.frame_id) {
-                        stats.foreign_heartbeats += 1;
-                        if let Some(n) = warnings.allow("foreign_heartbeat", now()) {
-                            warn!(held_back = n, "{}", escape(&e.to_string()));
+                    Err(e) => {
+                        stats.undecodable += 1;
+                        if let Some(n) = warnings.allow("heartbeat_decode", now()) {
+                            warn!(held_back = n, topic = %params.heartbeat_topic, "heartbeat not decoded, refused: {e}");
                         }
                     }
                 }
-                Err(e) => {
-                    stats.undecodable += 1;
-                    if let Some(n) = warnings.allow("heartbeat_decode", now()) {
-                        warn!(held_back = n, topic = %params.heartbeat_topic, "heartbeat not decoded, refused: {e}");
+            }
+            Some(r) = model_batches.recv() => {
+                branch = "model";
+                match r {
+                    Ok(batch) => {
+                        if let Some(job) = start_preparing(&mut controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
+                            if let Some(old) = preparing.replace(job) {
+                                // Superseded: it stops at its next stage; its result is dropped.
+                                old.cancel.cancel();
+                                debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
+                            }
+                        }
                     }
-                }
-            },
-            Some(r) = model_batches.recv() => match r {
-                Ok(batch) => {
-                    if let Some(job) = start_preparing(&mut controller, batch, preparing.as_ref(), &mut stats, &mut refusals, now()) {
-                        if let Some(old) = preparing.replace(job) {
-                            // Superseded: it stops at its next stage; its result is dropped.
-                            old.cancel.cancel();
-                            debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
+                    Err(e) => {
+                        stats.models_rejected += 1;
+                        stats.undecodable += 1;
+                        if let Some(n) = warnings.allow("model_decode", now()) {
+                            warn!(held_back = n, topic = %params.model_topic, "model message not decoded, refused: {e}");
                         }
                     }
                 }
-                Err(e) => {
-                    stats.models_rejected += 1;
-                    stats.undecodable += 1;
-                    if let Some(n) = warnings.allow("model_decode", now()) {
-                        warn!(held_back = n, topic = %params.model_topic, "model message not decoded, refused: {e}");
-                    }
-                }
-            },
+            }
             Some(done) = async {
                 match &mut preparing {
                     Some(job) => {
@@ -272,6 +306,7 @@ pub async fn serve(
                     None => std::future::pending().await,
                 }
             } => {
+                branch = "prepared_model";
                 let job = preparing.take();
                 match done {
                     Some(Ok(Ok(prepared))) => install(&mut controller, prepared, now(), &mut stats),
@@ -298,50 +333,71 @@ pub async fn serve(
                     },
                 }
             },
-            Some(r) = goal_stream.next() => match r {
-                Ok((msg, _)) => match controller.handle_goal(now(), msg.data) {
-                    Ok(()) => info!(goal = msg.data, "goal set (-1: infer)"),
+            Some(r) = async {
+                match &mut believing {
+                    Some(handle) => Some(handle.await),
+                    None => std::future::pending().await,
+                }
+            } => {
+                branch = "belief";
+                believing = None;
+                if let Err(e) = &r {
+                    warn!("the goal belief's estimate failed: {e}");
+                }
+                controller.handle_belief(r.ok());
+            }
+            Some(r) = goal_stream.next() => {
+                branch = "goal";
+                match r {
+                    Ok((msg, _)) => match controller.handle_goal(now(), msg.data) {
+                        Ok(()) => info!(goal = msg.data, "goal set (-1: infer)"),
+                        Err(e) => {
+                            if let Some(n) = warnings.allow("goal", now()) {
+                                warn!(held_back = n, "ignored goal {}: {e}", msg.data);
+                            }
+                        }
+                    },
                     Err(e) => {
-                        if let Some(n) = warnings.allow("goal", now()) {
-                            warn!(held_back = n, "ignored goal {}: {e}", msg.data);
+                        stats.undecodable += 1;
+                        if let Some(n) = warnings.allow("goal_decode", now()) {
+                            warn!(held_back = n, topic = %params.goal_topic, "goal not decoded, refused: {e}");
                         }
                     }
-                },
-                Err(e) => {
-                    stats.undecodable += 1;
-                    if let Some(n) = warnings.allow("goal_decode", now()) {
-                        warn!(held_back = n, topic = %params.goal_topic, "goal not decoded, refused: {e}");
-                    }
                 }
-            },
-            Some(r) = goal_name_stream.next() => match r {
-                Ok((msg, _)) => match controller.handle_goal_name(now(), &msg.data) {
-                    Ok(()) => info!(name = %escape(&msg.data), "goal set by name (empty: infer)"),
+            }
+            Some(r) = goal_name_stream.next() => {
+                branch = "goal_name";
+                match r {
+                    Ok((msg, _)) => match controller.handle_goal_name(now(), &msg.data) {
+                        Ok(()) => info!(name = %escape(&msg.data), "goal set by name (empty: infer)"),
+                        Err(e) => {
+                            if let Some(n) = warnings.allow("goal", now()) {
+                                warn!(held_back = n, "ignored goal name {}: {e}", escape(&msg.data));
+                            }
+                        }
+                    },
                     Err(e) => {
-                        if let Some(n) = warnings.allow("goal", now()) {
-                            warn!(held_back = n, "ignored goal name {}: {e}", escape(&msg.data));
+                        stats.undecodable += 1;
+                        if let Some(n) = warnings.allow("goal_decode", now()) {
+                            warn!(held_back = n, topic = %params.goal_name_topic, "goal name not decoded, refused: {e}");
                         }
                     }
-                },
-                Err(e) => {
-                    stats.undecodable += 1;
-                    if let Some(n) = warnings.allow("goal_decode", now()) {
-                        warn!(held_back = n, topic = %params.goal_name_topic, "goal name not decoded, refused: {e}");
-                    }
                 }
-            },
+            }
             Some(call) = calls.next() => {
+                branch = "service";
                 let name = triggers.name(&call).to_string();
                 let (ok, message) = crate::ros_services::handle(&name, &mut controller, now());
                 triggers.answer(call, ok, message);
             },
             Some(applied) = param_changes.recv() => {
+                branch = "parameters";
                 match crate::ros_services::validate(&applied.parameters) {
                     Ok(new) => controller.apply_dynamic(&new),
                     Err(e) => warn!("a parameter change passed validation once but not now: {e}"),
                 }
             },
-            _ = tokio::time::sleep_until(deadline.into()) => {}
+            _ = tokio::time::sleep_until(deadline.into()) => branch = "timer",
             _ = &mut shutdown => break,
         }
     }
@@ -361,6 +417,8 @@ pub async fn serve(
         max_tick_late_ms = stats.max_tick_late as f64 * 1e-6,
         late_ticks = stats.late_ticks,
         max_iteration_cpu_ms = stats.max_iteration_cpu as f64 * 1e-6,
+        max_iteration_ticks_ms = stats.max_iteration_ticks as f64 * 1e-6,
+        max_iteration_branch = stats.max_iteration_branch,
         marker_arrays = plan_markers.as_ref().map_or(0, |m| m.sent),
         "stopped"
     );

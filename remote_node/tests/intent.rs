@@ -80,6 +80,10 @@ fn run_with(
         while let Some(e) = c.poll_event() {
             events.push(e);
         }
+        // The teleop goal belief, run at once (the node runs it on a thread).
+        if let Some(job) = c.take_belief_job() {
+            c.handle_belief(Some(job.run()));
+        }
         t += 10 * MS;
     }
     Outcome {
@@ -387,8 +391,8 @@ fn goals_by_name() {
 }
 
 /// In teleop the status shows the goal the operator heads for, inferred from
-/// the arm's motion: estimated a few samples a control tick (not all at the
-/// status report), it is in the reports that follow.
+/// the arm's motion: estimated off the control loop from a status report on,
+/// it is in the reports that follow.
 #[test]
 fn the_teleop_belief_is_reported_while_the_link_is_up() {
     let model = small_model(1);
@@ -417,4 +421,68 @@ fn the_teleop_belief_is_reported_while_the_link_is_up() {
             .count();
         assert_eq!(reported, o.statuses.len() - 2);
     }
+}
+
+/// The belief runs off the loop: one job at a time, and a result that comes
+/// back after another model came into use is not shown (it was the old
+/// model's).
+#[test]
+fn a_teleop_belief_of_a_replaced_model_is_dropped() {
+    let model = small_model(1);
+    let t0: Nanos = 1_000 * MS;
+    let mut c = controller(&RemoteParams::default(), t0);
+    c.handle_model(t0, &HsmmModel::from(&model)).unwrap();
+    let mut arm = SimArm::new(baxter::mirror_joints(&mean(&model, 2)));
+    let mut trace = Trace::default();
+    let mut held = None;
+    let mut t = t0;
+    // Teleop at goal 2 until a job is started; it is held, not run.
+    while t < t0 + 3_000 * MS {
+        if ((t - t0) / MS).is_multiple_of(50) {
+            c.handle_heartbeat_from(t, &frame(None, "small")).unwrap();
+        }
+        c.handle_teleop_command(t, &joint_state(&left_names(), &mean(&model, 2), &[]))
+            .unwrap();
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        // Not `poll`, which runs the job at once.
+        c.poll_command(t);
+        while let Some(s) = c.poll_status(t) {
+            trace.statuses.push(s);
+        }
+        if held.is_none() {
+            held = c.take_belief_job();
+        } else {
+            assert!(c.take_belief_job().is_none(), "a second job while one runs");
+        }
+        t += 10 * MS;
+    }
+    let job = held.expect("a belief job in teleop");
+    assert_eq!(c.mode(), Mode::Teleop);
+    // Another revision comes into use; then the old job's result arrives.
+    c.handle_model(t, &HsmmModel::from(&small_model(2)))
+        .unwrap();
+    c.handle_belief(Some(job.run()));
+    poll(&mut c, t + 100 * MS, &mut trace);
+    assert!(
+        trace.statuses.last().unwrap().goal.is_none(),
+        "{:?}",
+        trace.statuses.last()
+    );
+    // The next job, on the model in use, is shown.
+    let mut shown = false;
+    for _ in 0..30 {
+        t += 10 * MS;
+        c.handle_heartbeat_from(t, &frame(None, "small")).unwrap();
+        arm.step(0.01);
+        c.handle_joint_state(t, &arm.state()).unwrap();
+        poll(&mut c, t, &mut trace);
+        shown |= trace
+            .statuses
+            .last()
+            .unwrap()
+            .goal
+            .is_some_and(|g| g.state == 2);
+    }
+    assert!(shown, "{:?}", trace.statuses.last());
 }

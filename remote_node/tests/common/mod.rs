@@ -115,6 +115,10 @@ pub fn poll(c: &mut RemoteController, now: Nanos, trace: &mut Trace) -> Option<C
         trace.statuses.push(s);
     }
     while c.poll_event().is_some() {}
+    // The teleop goal belief, run at once here (the node runs it on a thread).
+    if let Some(job) = c.take_belief_job() {
+        c.handle_belief(Some(job.run()));
+    }
     cmd
 }
 
