@@ -776,9 +776,10 @@ impl RemoteController {
 
     /// A status report, if one is due at `now` (the status period elapsed, or the
     /// mode changed; a mode entered and left within one tick has a report of its
-    /// own, before the one of the mode after it: call until `None`). In teleop a periodic report starts the next estimate of
-    /// the goal belief, which the ticks of the status period that follows carry
-    /// out a few samples at a time (the report after shows it).
+    /// own, before the one of the mode after it: call until `None`). In teleop
+    /// a periodic report starts the next estimate of the goal belief, for the
+    /// caller to take ([`take_belief_job`](Self::take_belief_job)) and run off
+    /// the loop (a report after its result is back shows it).
     pub fn poll_status(&mut self, now: Nanos) -> Option<Status> {
         if let Some(s) = self.unreported.pop_front() {
             return Some(s);
