@@ -32,6 +32,7 @@ from link import Link, PROFILES
 from link.netns import only_loopback
 from link.twosite import TELEOP, TwoSites, d_list
 
+from scenario import metrics
 from scenario.session import reach_bounds
 
 WINDOW_S = 2.0
@@ -39,33 +40,23 @@ REVERSAL_M = 0.002
 STALE_NS = 100_000_000
 
 
-def states(path):
-    """(mono_ns, right arm positions) of every state the remote simulator wrote."""
-    out = []
-    with open(path, encoding="utf-8") as f:
-        for line in f:
-            rec = json.loads(line)
-            if rec.get("kind") == "state":
-                out.append((rec["mono_ns"], rec["right"]["position"]))
-    return out
-
-
 def run_on(record, cut_ns):
-    """Run-on of the tip over WINDOW_S after `cut_ns`: a dict, or None if the
-    record does not cover the cut."""
-    t = np.array([s[0] for s in record])
+    """Run-on of the tip over WINDOW_S after `cut_ns` (`record`: the remote
+    simulator's `metrics.SimRecord`): a dict, or None if the record does not
+    cover the cut."""
+    t, q = record.mono_ns, record.right
     i0 = int(np.searchsorted(t, cut_ns))
     i1 = int(np.searchsorted(t, cut_ns + int(WINDOW_S * 1e9)))
     if i0 == 0 or i1 - i0 < 10:
         return None
-    tips = np.array([kin.fk(np.asarray(record[i][1]), "right") for i in range(i0 - 1, i1)])
+    tips = np.array([kin.fk(q[i], "right") for i in range(i0 - 1, i1)])
     dist = np.linalg.norm(tips - tips[0], axis=1)
     far = int(np.argmax(dist))
     back = float(dist[far] - dist[far:].min())
     # The tip's mean speed over the 50 ms before the cut.
     j = max(0, int(np.searchsorted(t, cut_ns - 50_000_000)) - 1)
     span = max((t[i0 - 1] - t[j]) * 1e-9, 1e-3)
-    speed = float(np.linalg.norm(tips[0] - kin.fk(np.asarray(record[j][1]), "right")) / span)
+    speed = float(np.linalg.norm(tips[0] - kin.fk(q[j], "right")) / span)
     # From 0.1 s after the cut (the remote's command_timeout: when the last
     # command that crossed went stale, if the cut dropped what was in flight),
     # as the virtual-time test measures it.
@@ -138,7 +129,7 @@ def main(argv=None):
 def report(out, res):
     """Run-on of each trial from the remote simulator's record; report.json and
     report.md."""
-    record = states(out / "sim_rem.jsonl")
+    record = metrics.SimRecord(out / "sim_rem.jsonl")
     trials = res["trials"]
     for tr in trials:
         tr.update(run_on(record, tr["cut_ns"]) or {"run_on_m": None})
