@@ -35,7 +35,8 @@ tests/isolated.sh cargo test --workspace --offline --quiet
 
 if ! $quick; then
     echo "== Python test world and wire tests (isolated network namespace)"
-    tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider \
+    # with_cores.sh: a crash of the suite's process prints its native backtrace.
+    tests/with_cores.sh tests/isolated.sh .venv/bin/python -m pytest -q -p no:cacheprovider \
         tests --ignore=tests/ros2 --ignore=tests/test_two_site_zenoh.py
 
     echo "== zenoh bridge test (waits for the bridge build started at setup)"
