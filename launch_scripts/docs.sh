@@ -9,13 +9,15 @@
 #   launch_scripts/docs.sh drawing em   # only these
 #   launch_scripts/docs.sh --list
 #
-# Subjects: demo evaluation faults compact em drawing link benchmarks.
-# Every DDS run goes through tests/isolated.sh (the scripts it calls do that).
+# Subjects: demo evaluation faults compact em drawing link sensors letters
+# task-frames runon benchmarks. Not here: the chaos campaign (30 minutes a seed:
+# launch_scripts/chaos.sh, docs/chaos.md). Every DDS run goes through
+# tests/isolated.sh (the scripts it calls do that).
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 
-all=(demo evaluation faults compact em drawing link benchmarks)
+all=(demo evaluation faults compact em drawing link sensors letters task-frames runon benchmarks)
 if [ "${1:-}" = "--list" ]; then
     printf '%s\n' "${all[@]}"
     exit 0
@@ -33,6 +35,7 @@ out="$repo/out/docs"
 figures="$repo/docs/figures"
 generated="$repo/docs/generated"
 mkdir -p "$out" "$figures" "$generated"
+tests/setup_world.sh  # the venv the scripts run in (a no-op once made)
 commit="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
 dirty="$(git status --porcelain 2>/dev/null | grep -qv '^??' && echo ' (with local changes)' || true)"
 
@@ -60,6 +63,11 @@ report() {
     } > "$generated/$subject.md"
 }
 
+# The release `hsmm` the research scripts call (target/release/hsmm).
+release_hsmm() {
+    cargo build -q --release -p hsmm --bin hsmm
+}
+
 run() {
     local subject="$1" t0
     t0=$(date +%s)
@@ -68,6 +76,9 @@ run() {
         demo)
             launch_scripts/demo.sh --out "$out/demo"
             figure "$out/demo/fig_demonstrations.svg" demo_demonstrations.svg
+            # The markers of the demo's recording (docs/markers-and-bags.md).
+            (cd tests && ../.venv/bin/python -m world.marker_svg "$out/demo/run.mcap" \
+                --out "$figures/markers_demo.svg")
             report demo "$out/demo/report.md" "launch_scripts/demo.sh" ;;
         evaluation)
             launch_scripts/evaluate.sh --goal explicit --out "$out/evaluate"
@@ -92,6 +103,31 @@ run() {
             launch_scripts/link.sh --out "$out/link"
             figure "$out/link/fig_link.svg" link_dexrov.svg
             report link "$out/link/report.md" "launch_scripts/link.sh" ;;
+        sensors)
+            release_hsmm
+            .venv/bin/python research/sensors/bench.py --seeds 1-3 --out "$out/sensors"
+            report sensors "$out/sensors/report.md" \
+                ".venv/bin/python research/sensors/bench.py --seeds 1-3" ;;
+        letters)
+            release_hsmm
+            .venv/bin/python research/letters/shape.py --seeds 1-3 --out "$out/letters"
+            report letters "$out/letters/report.md" \
+                ".venv/bin/python research/letters/shape.py --seeds 1-3" ;;
+        task-frames)
+            mkdir -p "$out/task-frames"
+            {
+                echo '```text'
+                nice cargo run -q --release -p kinematics --example task_frames
+                echo '```'
+            } > "$out/task-frames/report.md"
+            report task-frames "$out/task-frames/report.md" \
+                "cargo run --release -p kinematics --example task_frames" ;;
+        runon)
+            cargo build -q -p operator_node -p remote_node --bins
+            PYTHONPATH=tests:launch_scripts tests/isolated.sh .venv/bin/python \
+                -m scenario.runon --cuts 20 --profile debug --out "$out/runon"
+            report runon "$out/runon/report.md" \
+                "python -m scenario.runon --cuts 20 --profile debug" ;;
         benchmarks)
             nice cargo bench -q -p hsmm --bench hsmm -- --noplot 2>/dev/null \
                 | grep -E '^[a-zA-Z].*time:|^ +time:' > "$out/benchmarks.txt" || true
