@@ -141,9 +141,17 @@ impl Pairing {
             Some(p) if p.session == frame.session => {
                 p.last_heard = p.last_heard.max(now);
                 if p.model_id.as_deref() == frame.model_id {
-                    // Published revisions only grow within a model id: a
-                    // reordered heartbeat announcing less changes nothing.
-                    p.announced = p.announced.max(frame.revision);
+                    p.announced = match (p.announced, frame.revision) {
+                        // Published revisions only grow within a model id: a
+                        // reordered heartbeat announcing less changes nothing.
+                        (Some(a), Some(r)) => Some(a.max(r)),
+                        (None, Some(r)) => Some(r),
+                        // One that announces nothing restricts nothing, even
+                        // after some did (a hand-written `{frame_id: operator}`
+                        // after one carrying an intent): else every revision
+                        // published since would stay pending for good.
+                        (_, None) => None,
+                    };
                     return Ok(Heard::Paired);
                 }
                 let from = p.model_id.take();
@@ -302,6 +310,27 @@ mod tests {
         let mut q = Pairing::new(None, 5 * S);
         q.heartbeat(0, "aa;m1").unwrap();
         assert_eq!(q.model_is_paired("m1", u64::MAX), Ok(()));
+    }
+
+    #[test]
+    fn a_heartbeat_announcing_nothing_lifts_an_earlier_announcement() {
+        let mut p = Pairing::new(None, 5 * S);
+        // An intent for revision 3020 announces it: 3021 is not the operator's yet.
+        p.heartbeat(0, "operator/3020,5,1").unwrap();
+        assert!(matches!(
+            p.model_is_paired("m", 3021),
+            Err(NotYet::Ahead {
+                announced: 3020,
+                ..
+            })
+        ));
+        // The same session without an intent (nor a revision) bounds nothing.
+        p.heartbeat(S, "operator").unwrap();
+        assert_eq!(p.paired().unwrap().announced, None);
+        assert_eq!(p.model_is_paired("m", 3766), Ok(()));
+        // An announcement bounds again.
+        p.heartbeat(2 * S, "operator/3800").unwrap();
+        assert!(p.model_is_paired("m", 3801).is_err());
     }
 
     #[test]
