@@ -231,6 +231,56 @@ impl BeliefJob {
     }
 }
 
+/// An autonomous motion to plan: [`Plan::new`] samples the model from the
+/// arm's situation and rolls the LQR out (26–58 ms of CPU for a K = 35 model in
+/// a debug build, several control periods), so it is not computed on the
+/// control loop. The caller takes it ([`RemoteController::take_plan_job`]),
+/// runs it on another thread ([`PlanJob::run`], pure) and hands the result back
+/// ([`RemoteController::handle_plan`]); meanwhile the arm brakes to a hold, as
+/// in autonomous mode without a plan. The controller's random generator travels
+/// with the job and comes back with its result, so a run is the same whatever
+/// thread plans it.
+#[derive(Debug)]
+pub struct PlanJob {
+    /// Which plan request this is (a result for an older one is dropped).
+    epoch: u64,
+    model: std::sync::Arc<crate::PreparedModel>,
+    window: Vec<Vec<f64>>,
+    goal_window: Vec<Vec<f64>>,
+    request: GoalRequest,
+    settings: Settings,
+    rng: ChaCha8Rng,
+}
+
+/// What a [`PlanJob`] made.
+#[derive(Debug)]
+pub struct PlanOutcome {
+    epoch: u64,
+    model: std::sync::Arc<crate::PreparedModel>,
+    rng: ChaCha8Rng,
+    result: Result<Plan, PlanError>,
+}
+
+impl PlanJob {
+    /// The plan ([`Plan::new`]).
+    pub fn run(mut self) -> PlanOutcome {
+        let result = Plan::new(
+            self.model.clone(),
+            &self.window,
+            &self.goal_window,
+            self.request,
+            &self.settings,
+            &mut self.rng,
+        );
+        PlanOutcome {
+            epoch: self.epoch,
+            model: self.model,
+            rng: self.rng,
+            result,
+        }
+    }
+}
+
 /// The remote node's logic (module docs).
 #[derive(Debug)]
 pub struct RemoteController {
@@ -257,6 +307,13 @@ pub struct RemoteController {
     teleop_gains: Gains,
     teleop_target: Option<TeleopTarget>,
     plan: Option<Plan>,
+    /// Counts the plan requests: a new one at every switch to autonomous and
+    /// every re-plan (a result of an older one is dropped).
+    plan_epoch: u64,
+    /// A plan started, for the caller to take ([`PlanJob`]).
+    plan_job: Option<PlanJob>,
+    /// One was taken and its result is not back yet (it holds `rng`).
+    plan_running: bool,
     goal_request: Option<usize>,
     belief: Option<GoalBelief>,
     /// A belief estimate started, for the caller to take.
@@ -303,6 +360,9 @@ impl RemoteController {
             teleop_gains,
             teleop_target: None,
             plan: None,
+            plan_epoch: 0,
+            plan_job: None,
+            plan_running: false,
             belief: None,
             belief_job: None,
             belief_running: false,
@@ -453,7 +513,7 @@ impl RemoteController {
     /// on it stops, the arm holds.
     fn model_gone(&mut self, now: Nanos) {
         if self.mode == Mode::Autonomous {
-            self.plan = None;
+            self.drop_plan();
             self.set_mode(now, Mode::Hold);
             self.set_reason("the model in use is not the paired operator's any more: holding");
         }
@@ -693,7 +753,7 @@ impl RemoteController {
         if request != self.goal_request {
             self.goal_request = request;
             if self.mode == Mode::Autonomous {
-                self.plan = None;
+                self.drop_plan();
             }
         }
         Ok(())
@@ -856,8 +916,12 @@ impl RemoteController {
             }
             None => Reference::at_rest(limits.clamp_position(&arm)),
         };
-        if self.mode == Mode::Autonomous && self.plan.is_none() {
-            self.make_plan(now);
+        if self.mode == Mode::Autonomous
+            && self.plan.is_none()
+            && self.plan_job.is_none()
+            && !self.plan_running
+        {
+            self.start_plan(now);
         }
         for _ in 0..periods {
             reference = self.step(now, reference, t);
@@ -1045,7 +1109,7 @@ impl RemoteController {
         if to == Mode::Autonomous {
             // Plan afresh from where the arm is now (the last plan is kept until
             // then, for inspection).
-            self.plan = None;
+            self.drop_plan();
         }
         self.waiting = false;
         self.reason.clear();
@@ -1113,7 +1177,20 @@ impl RemoteController {
         }))
     }
 
-    fn make_plan(&mut self, now: Nanos) {
+    /// Any plan in use or being made is void (a new request: a switch to
+    /// autonomous, a new goal, the model gone). A job not taken yet gives the
+    /// random generator back; a running one's result will be dropped.
+    fn drop_plan(&mut self) {
+        self.plan = None;
+        self.plan_epoch += 1;
+        if let Some(job) = self.plan_job.take() {
+            self.rng = job.rng;
+        }
+    }
+
+    /// Starts the plan of an autonomous motion as a [`PlanJob`]: the goal
+    /// request and the windows of the arm's samples as they are now.
+    fn start_plan(&mut self, now: Nanos) {
         let Some(model) = self.models.current().cloned() else {
             return;
         };
@@ -1136,14 +1213,69 @@ impl RemoteController {
         } else {
             self.window(&model, secs_to_nanos(self.settings.goal_window))
         };
-        match Plan::new(
+        self.plan_job = Some(PlanJob {
+            epoch: self.plan_epoch,
             model,
-            &window,
-            &goal_window,
+            window,
+            goal_window,
             request,
-            &self.settings,
-            &mut self.rng,
-        ) {
+            settings: self.settings.clone(),
+            // Back with the result (`handle_plan`); a placeholder meanwhile.
+            rng: std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0)),
+        });
+    }
+
+    /// The plan to make, if one was started (at most one runs at a time; hand
+    /// its result back with [`handle_plan`](Self::handle_plan)).
+    pub fn take_plan_job(&mut self) -> Option<PlanJob> {
+        let job = self.plan_job.take()?;
+        self.plan_running = true;
+        Some(job)
+    }
+
+    /// [`take_plan_job`](Self::take_plan_job), made and handed back here (for
+    /// callers that may block, such as tests); whether there was one.
+    pub fn plan_pending(&mut self, now: Nanos) -> bool {
+        match self.take_plan_job() {
+            Some(job) => {
+                self.handle_plan(now, Some(job.run()));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The result of a [`PlanJob`] (`None`: it was lost, e.g. its thread
+    /// panicked). Used if it answers the request in force (still autonomous,
+    /// same model, no re-plan since); else dropped, and the next tick plans
+    /// afresh.
+    pub fn handle_plan(&mut self, now: Nanos, outcome: Option<PlanOutcome>) {
+        self.plan_running = false;
+        let Some(PlanOutcome {
+            epoch,
+            model,
+            rng,
+            result,
+        }) = outcome
+        else {
+            // The generator went with the job: a new one, still seeded.
+            self.rng = ChaCha8Rng::seed_from_u64(self.settings.seed ^ self.plan_epoch);
+            if self.mode == Mode::Autonomous {
+                self.set_mode(now, Mode::Hold);
+                self.set_reason("cannot finish the task alone: the planning thread failed");
+            }
+            return;
+        };
+        self.rng = rng;
+        let current = self.models.current();
+        if epoch != self.plan_epoch
+            || self.mode != Mode::Autonomous
+            || self.plan.is_some()
+            || !current.is_some_and(|m| std::sync::Arc::ptr_eq(m, &model))
+        {
+            return;
+        }
+        match result {
             Ok(plan) => {
                 self.belief = plan.goal();
                 self.events.push_back(Event::Planned {

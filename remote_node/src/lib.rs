@@ -57,7 +57,9 @@ pub use config::{
     CommandMode, ConfigError, Generation, MapKind, PlanMarkerSettings, RemoteParams, ResumePolicy,
     Settings,
 };
-pub use controller::{BeliefEstimate, BeliefJob, Event, GoalError, RemoteController};
+pub use controller::{
+    BeliefEstimate, BeliefJob, Event, GoalError, PlanJob, PlanOutcome, RemoteController,
+};
 pub use feedback::InputError;
 pub use interface::{
     CommandEncoder, CommandInterface, CommandMessage, JointOrder, JointOrderError,

@@ -115,6 +115,7 @@ pub async fn serve(
     let mut preparing: Option<Preparation> = None;
     // The teleop goal belief being estimated off the loop.
     let mut believing: Option<tokio::task::JoinHandle<remote_node::BeliefEstimate>> = None;
+    let mut planning: Option<tokio::task::JoinHandle<remote_node::PlanOutcome>> = None;
 
     let mut cpu_at_top = thread_cpu_ns();
     let mut cpu_at_select = cpu_at_top;
@@ -187,6 +188,11 @@ pub async fn serve(
                 old.cancel.cancel();
                 debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
             }
+        }
+        if let Some(job) = controller.take_plan_job() {
+            // The autonomous motion's plan, on a thread of the blocking pool; the
+            // arm brakes to a hold until it is back (one at a time).
+            planning = Some(tokio::task::spawn_blocking(move || job.run()));
         }
         if let Some(job) = controller.take_belief_job() {
             // The teleop goal belief: a forward filter over the goal window, on
@@ -333,6 +339,19 @@ pub async fn serve(
                     },
                 }
             },
+            Some(r) = async {
+                match &mut planning {
+                    Some(handle) => Some(handle.await),
+                    None => std::future::pending().await,
+                }
+            } => {
+                branch = "plan";
+                planning = None;
+                if let Err(e) = &r {
+                    warn!("planning the autonomous motion failed: {e}");
+                }
+                controller.handle_plan(now(), r.ok());
+            }
             Some(r) = async {
                 match &mut believing {
                     Some(handle) => Some(handle.await),

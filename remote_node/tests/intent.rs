@@ -70,6 +70,7 @@ fn run_with(
         arm.step(0.01);
         c.handle_joint_state(t, &arm.state()).unwrap();
         let cmd = c.poll_command(t);
+        c.plan_pending(t);
         if let Some(cmd) = &cmd {
             trace.commands.push((t, cmd.clone()));
             arm.held = Some(cmd.clone());
@@ -293,6 +294,7 @@ fn a_late_intent_commits_a_waiting_remote() {
         if let Some(cmd) = c.poll_command(t) {
             arm.held = Some(cmd);
         }
+        c.plan_pending(t);
         while c.poll_status(t).is_some() {}
         while c.poll_event().is_some() {}
         if rel == 4_900 {

@@ -57,6 +57,7 @@ fn run(intent: Option<u32>, ms: u64, mut check: impl FnMut(Nanos, &RemoteControl
         if let Some(cmd) = c.poll_command(t) {
             arm.held = Some(cmd);
         }
+        c.plan_pending(t);
         while c.poll_status(t).is_some() {}
         while c.poll_event().is_some() {}
         check(t - t0, &c);

@@ -208,6 +208,7 @@ fn check(p: Params, segments: Vec<Segment>) -> Result<(), TestCaseError> {
                 let due = periods > 0;
                 let before = c.mode();
                 let cmd = c.poll_command(t);
+                c.plan_pending(t);
                 while c.poll_status(t).is_some() {}
                 let mut resynced = false;
                 let mut events = Vec::new();

@@ -108,6 +108,9 @@ pub struct Trace {
 /// Polls the controller at `now` and records what comes out.
 pub fn poll(c: &mut RemoteController, now: Nanos, trace: &mut Trace) -> Option<Command> {
     let cmd = c.poll_command(now);
+    // The autonomous motion's plan, made at once here (the node makes it on a
+    // thread; the arm brakes meanwhile): the next tick follows it.
+    c.plan_pending(now);
     if let Some(cmd) = &cmd {
         trace.commands.push((now, cmd.clone()));
     }
