@@ -251,11 +251,9 @@ def test_extreme_models_are_refused_with_the_loop_on_time(domain_id, model, tmp_
     # took more CPU than 2 control periods (CPU time of the loop's thread, so
     # it does not depend on what else the machine runs). The wall-clock command
     # gaps are reported, not asserted: they include the machine's load.
-    # (Checked in teleop, the barrage's subject: a switch to autonomous, right
-    # when starved, plans the motion on the loop once, which a debug build takes
-    # tens of ms for; that is recorded, not asserted here.)
-    if in_teleop:
-        assert loop_cpu_ms <= 2 * PERIOD * 1e3, result
+    # (Also after a switch to autonomous, right when starved: the motion is
+    # planned off the loop.)
+    assert loop_cpu_ms <= 2 * PERIOD * 1e3, result
     assert np.median(gaps) <= PERIOD * 1e3 * 1.2, result
 
 

@@ -13,7 +13,12 @@ simulator, heartbeat and latched model writers):
    (`test_a_model_before_its_pairing_is_adopted`);
 3. a foreign revision 2^64-1 of the operator's model id: never used, and the
    operator's next revision, announced in its heartbeat, is
-   (`test_a_foreign_top_revision_pins_nothing`).
+   (`test_a_foreign_top_revision_pins_nothing`);
+4. a heartbeat that announces nothing after one that announced a revision (a
+   hand-written `{frame_id: operator}` after one carrying an intent): the
+   earlier announcement bounded every later revision for good
+   (`test_a_heartbeat_announcing_nothing_bounds_nothing`; found by the faults
+   suite, after the others).
 
 Each fails against the binaries of main before issue 20 (docs/sessions.md says
 how that was checked).
@@ -192,6 +197,26 @@ def test_a_foreign_top_revision_pins_nothing(domain_id, model):
     assert code == 0, world.node.log()
     assert TOP not in {s.revision for s in seen}
     assert seen[-1].revision == 611
+
+
+def test_a_heartbeat_announcing_nothing_bounds_nothing(domain_id, model):
+    """Bug 4: heartbeats carrying an intent for revision 20 announce it; then the
+    same session's heartbeats carry nothing: the operator's revision 21 is used
+    (it was kept pending for good, "ahead of revision 20 that the paired operator
+    announced")."""
+    world = e2e.World(domain_id)
+    try:
+        world.heartbeat.frame_id = "operator/20,0,1"
+        world.model_writer.write(e2e.model_message(model, revision=20, model_id="op"))
+        world.heartbeat.start()
+        world.wait_status(lambda s: s.revision == 20, 30)
+        world.heartbeat.frame_id = "operator"
+        time.sleep(0.5)  # a few heartbeats without the announcement
+        world.model_writer.write(e2e.model_message(model, revision=21, model_id="op"))
+        wait_new_status(world, lambda s: s.revision == 21, 20)
+    finally:
+        code = world.close()
+    assert code == 0, world.node.log()
 
 
 # ------------------------------------------------ ~/reset as rclpy would call it
