@@ -28,7 +28,7 @@
 //! | heartbeat | another session, the paired one not silent for `pairing_timeout` | ignored (foreign) |
 //! | heartbeat | first, or another session after the paired one's silence | new pairing: re-check |
 //! | heartbeat | the paired session, another model id | reset: re-check |
-//! | heartbeat | the paired session, same model id | announced := max(announced, r) |
+//! | heartbeat | the paired session, same model id | announced := max(announced, r); none announced: none |
 //! | re-check after a reset | model in use of the old model id | dropped for good (from before the reset) |
 //! | re-check after a new pairing | model in use of another model id | pending (the previous session may pair again) |
 //! | re-check | model in use ahead of the announcement | pending |
@@ -233,8 +233,10 @@ impl<U: Candidate, P: Candidate + From<U>> ModelSession<U, P> {
                     .retain(|p| !(p.model_id() == id && p.revision() <= revision));
                 if let Some(old) = self.current.replace(model) {
                     // Unpaired, a provisional model replaced by another id or a
-                    // newer one: the pairing may yet say the old one is its.
-                    if self.pairing.paired().is_none() && old.model_id() != id {
+                    // newer one: the pairing may yet say the old one is its
+                    // (the newer one a forged top revision, say, that the
+                    // pairing's announcement puts back to pending).
+                    if self.pairing.paired().is_none() {
                         self.keep_pending(P::from(old));
                     }
                 }
@@ -400,6 +402,23 @@ mod tests {
         s.install(M("m", u64::MAX)).unwrap();
         assert_eq!(s.verdict("m", 5), Ok(Verdict::Wait(NotYet::Unpaired)));
         s.keep_pending(M("m", 5));
+        let beat = s.heartbeat(0, "a/5;m").unwrap();
+        assert!(beat.demoted);
+        assert_eq!(s.take_adoptable(), Some(M("m", 5)));
+        s.install(M("m", 5)).unwrap();
+        assert_eq!(s.current(), Some(&M("m", 5)));
+    }
+
+    #[test]
+    fn an_unpaired_model_replaced_by_a_forged_top_revision_comes_back() {
+        let mut s = session();
+        // The genuine one first, in use; then the forged top revision replaces
+        // it (nothing tells them apart before a pairing).
+        s.install(M("m", 5)).unwrap();
+        s.install(M("m", u64::MAX)).unwrap();
+        assert_eq!(s.current(), Some(&M("m", u64::MAX)));
+        // The pairing announces 5: the forged one goes pending, 5 is adopted
+        // (it was dropped when replaced: no model at all, for good).
         let beat = s.heartbeat(0, "a/5;m").unwrap();
         assert!(beat.demoted);
         assert_eq!(s.take_adoptable(), Some(M("m", 5)));
