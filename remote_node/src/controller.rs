@@ -1206,6 +1206,22 @@ impl RemoteController {
                 }
             },
         };
+        // What the status says until the plan is back (`handle_plan`).
+        let reason = match request {
+            GoalRequest::Explicit(g) => {
+                format!("planning: goal {} requested", goal_label(&model, g))
+            }
+            GoalRequest::Intent {
+                state,
+                probability,
+                revision,
+            } => format!(
+                "planning: goal {} from the operator's intent (revision {revision}, p {probability:.2})",
+                goal_label(&model, state)
+            ),
+            GoalRequest::Infer => "planning: the goal inferred from the arm's motion".to_string(),
+        };
+        self.set_reason(&reason);
         let window = self.window(&model, secs_to_nanos(self.settings.situation_window));
         // The same window unless the goal's is set apart (empty: the same).
         let goal_window = if self.settings.goal_window == self.settings.situation_window {
@@ -1284,10 +1300,7 @@ impl RemoteController {
                     first_state: plan.current_state(),
                     steps: plan.states().len(),
                 });
-                let named = |g: usize| match plan.model().model.goal_name(g) {
-                    Some(name) => format!("{g} ({name})"),
-                    None => g.to_string(),
-                };
+                let named = |g: usize| goal_label(plan.model(), g);
                 let reason = match (plan.goal(), plan.wait()) {
                     (_, Some(wait)) => wait.reason(false),
                     (Some(g), None) => match g.source {
@@ -1374,5 +1387,13 @@ impl RemoteController {
         };
         // In teleop the belief is shown whatever its probability.
         self.belief = crate::autonomy::decide(request, &posterior, 0.0).ok();
+    }
+}
+
+/// An end state as the status names it: `4 (red)`, or `4` if it has no name.
+fn goal_label(model: &crate::PreparedModel, g: usize) -> String {
+    match model.model.goal_name(g) {
+        Some(name) => format!("{g} ({name})"),
+        None => g.to_string(),
     }
 }

@@ -93,6 +93,7 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 fn the_arm_brakes_while_its_plan_is_made_and_follows_it_once_back() {
     let mut s = Sim::new(2);
     let job = s.until_switch();
+    assert_eq!(s.reason(), "planning: goal 2 requested");
     let at_switch = s.commands.len();
     // 200 ms of planning: no plan, no second job, the arm held where it was.
     for _ in 0..20 {
