@@ -156,8 +156,9 @@ pub struct RemoteParams {
     pub max_duration_cells: usize,
     /// Most steps of a generated motion: the horizon is cut to it.
     pub max_plan_steps: usize,
-    /// Most work of one computation on the control loop (a situation estimate,
-    /// a deterministic plan), in forward-variable cell updates
+    /// Most work of one computation of a plan or a belief (a situation
+    /// estimate, a deterministic plan; both made off the control loop), in
+    /// forward-variable cell updates
     /// (`K·d_max + K²` a step): the window or the plan is shortened to fit, and a
     /// model of which not even one step fits is refused.
     pub max_loop_work: usize,
@@ -433,7 +434,7 @@ pub struct Settings {
     pub model_limits: hsmm::Limits,
     /// Plans are cut to this many steps.
     pub max_plan_steps: usize,
-    /// Forward-variable cell updates one computation on the control loop may do.
+    /// Forward-variable cell updates one computation of a plan or a belief may do.
     pub max_loop_work: usize,
     /// ns.
     pub max_prepare_time: Nanos,

@@ -836,8 +836,8 @@ def check_story_link_drop(story, demo, drop_at=0.8):
 
 
 # Warnings about the machine, not the input: a control tick more than five
-# periods late (the scheduler, or the switch's plan made on the loop, which a
-# debug build takes tens of ms for: docs/hostile-input.md). Printed, not failed.
+# periods late (the scheduler; the switch's plan is made off the loop:
+# docs/hostile-input.md). Printed, not failed.
 MACHINE_WARNINGS = ("control tick late",)
 
 
