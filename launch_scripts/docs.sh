@@ -10,14 +10,15 @@
 #   launch_scripts/docs.sh --list
 #
 # Subjects: demo evaluation faults compact em drawing link sensors letters
-# task-frames runon benchmarks. Not here: the chaos campaign (30 minutes a seed:
-# launch_scripts/chaos.sh, docs/chaos.md). Every DDS run goes through
-# tests/isolated.sh (the scripts it calls do that).
+# task-frames runon chaos benchmarks. chaos is a 3-minute campaign (seed 1); the
+# 30-minute campaigns of docs/chaos.md are `launch_scripts/chaos.sh --minutes 30
+# --seed S`, half an hour each. Every DDS run goes through tests/isolated.sh (the
+# scripts it calls do that).
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 
-all=(demo evaluation faults compact em drawing link sensors letters task-frames runon benchmarks)
+all=(demo evaluation faults compact em drawing link sensors letters task-frames runon chaos benchmarks)
 if [ "${1:-}" = "--list" ]; then
     printf '%s\n' "${all[@]}"
     exit 0
@@ -128,6 +129,11 @@ run() {
                 -m scenario.runon --cuts 20 --profile debug --out "$out/runon"
             report runon "$out/runon/report.md" \
                 "python -m scenario.runon --cuts 20 --profile debug" ;;
+        chaos)
+            # A violation is a finding, written in the report, not a failure here.
+            launch_scripts/chaos.sh --minutes 3 --seed 1 --out "$out/chaos" \
+                || echo "docs.sh: the campaign found a violation (its report says which)"
+            report chaos "$out/chaos/report.md" "launch_scripts/chaos.sh --minutes 3 --seed 1" ;;
         benchmarks)
             nice cargo bench -q -p hsmm --bench hsmm -- --noplot 2>/dev/null \
                 | grep -E '^[a-zA-Z].*time:|^ +time:' > "$out/benchmarks.txt" || true
