@@ -38,7 +38,9 @@ generated="$repo/docs/generated"
 mkdir -p "$out" "$figures" "$generated"
 tests/setup_world.sh  # the venv the scripts run in (a no-op once made)
 commit="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-dirty="$(git status --porcelain 2>/dev/null | grep -qv '^??' && echo ' (with local changes)' || true)"
+# Local changes other than what this script writes (its own figures and tables).
+dirty="$(git status --porcelain -- . ':!docs/figures' ':!docs/generated' 2>/dev/null \
+    | grep -qv '^??' && echo ' (with local changes)' || true)"
 
 # figure SRC (from the run) DEST (its name in docs/figures/)
 figure() {
