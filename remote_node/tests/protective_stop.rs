@@ -199,13 +199,22 @@ const DECELERATION: [f64; 7] = [8.0, 8.0, 8.0, 8.0, 16.0, 16.0, 16.0];
 /// `protective_stop.tip_distance`'s default, m.
 const TIP_DISTANCE: f64 = 0.02;
 
+/// How far the tip may come back towards the stale pose while no joint turns,
+/// m. The stop brakes each joint in its own direction (joint space), and the
+/// tip's curved path can then bring it a little nearer a point it had moved
+/// away from: 14.5 µm in the worst case found (seed 3408439646920815339, kept
+/// in the regressions file). 0.1 mm is below what the tip can be told apart by
+/// (a 14-bit joint encoder is 0.38 mrad, about 0.4 mm at the tip); a real
+/// return to the stale pose is centimetres and turns a joint, checked apart.
+const REVERSAL_TOLERANCE: f64 = 1e-4;
+
 fn check(cut: &Cut) -> Result<(), String> {
     if cut.run_on > TIP_DISTANCE {
         return Err(format!("tip ran on {:.4} m (> {TIP_DISTANCE})", cut.run_on));
     }
-    if cut.reversal > 1e-9 {
+    if cut.reversal > REVERSAL_TOLERANCE {
         return Err(format!(
-            "moved back {:.4} m towards the stale pose",
+            "moved back {:.2e} m towards the stale pose",
             cut.reversal
         ));
     }
