@@ -323,7 +323,10 @@ def kinesthetic_hotstab_equals_hsmm_learn(domain):
 
 
 def publish_hotstab(user, demo, qos, repeat):
-    return user.publish_trajectory(demo.q, demo.dt, repeat=repeat, qos=qos, linger=0.5)
+    # Each copy acknowledged before the next: with Humble's depth 1, copies the node
+    # has not matched yet would be replaced, and the test counts the repeats it ignored.
+    return user.publish_trajectory(demo.q, demo.dt, repeat=repeat, qos=qos, linger=0.5,
+                                   ack_each=True)
 
 
 def trajectory_scenario(domain, qos):

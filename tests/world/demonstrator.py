@@ -182,10 +182,15 @@ class Demonstrator:
 
     # ------------------------------------------------------------ ros2 topic pub
     def publish_trajectory(self, q, dt, repeat=1, repeat_rate_hz=10.0, qos="humble",
-                           linger=1.0, stamp=None, with_velocities=False):
+                           linger=1.0, stamp=None, with_velocities=False, ack_each=False):
         """Publish `q` as one JointTrajectory, `repeat` times (same message), from a
         new writer that is deleted after `linger` s, like a `ros2 topic pub` run.
-        Waits up to `match_timeout` s for a subscriber first. Returns the message."""
+        Waits up to `match_timeout` s for a subscriber first. Returns the message.
+
+        With Humble's QoS (depth 1) a copy the subscriber has not acknowledged yet is
+        replaced by the next one, so a subscriber that matches late sees one copy, not
+        `repeat`. `ack_each` waits for each copy's acknowledgement before the next, for
+        callers that must know every copy arrived."""
         profile = {"humble": rt.humble_topic_pub, "jazzy": rt.jazzy_topic_pub}[qos]()
         msg = trajectory_message(q, dt, stamp, with_velocities)
         w = rt.writer(self._dp, DEMONSTRATION_TOPIC, rt.JointTrajectory, profile)
@@ -196,17 +201,26 @@ class Demonstrator:
                 if i:
                     time.sleep(1.0 / repeat_rate_hz)
                 w.write(msg)
-            try:
-                w.wait_for_acks(duration(seconds=linger))
-            except AttributeError:
-                # cyclonedds-python 11.0.1 raises AttributeError instead of a timeout
-                # (Exception.DDS_RETCODE_TIMEOUT is missing) when a matched reader
-                # never acknowledges, e.g. one killed with -9. The message was sent.
-                pass
+                if ack_each and i + 1 < repeat and not acked(w, self.match_timeout):
+                    raise TimeoutError(f"copy {i + 1} of {repeat} on {DEMONSTRATION_TOPIC} "
+                                       f"not acknowledged within {self.match_timeout} s")
+            acked(w, linger)
             time.sleep(min(linger, 0.1))
         finally:
             rt.close(w)
         return msg
+
+
+def acked(writer, timeout_s) -> bool:
+    """Wait up to `timeout_s` for every matched reader to acknowledge what `writer`
+    wrote; False if one did not."""
+    try:
+        return bool(writer.wait_for_acks(duration(seconds=timeout_s)))
+    except AttributeError:
+        # cyclonedds-python 11.0.1 raises AttributeError instead of a timeout
+        # (Exception.DDS_RETCODE_TIMEOUT is missing) when a matched reader never
+        # acknowledges, e.g. one killed with -9. The message was sent.
+        return False
 
 
 def main(argv=None):
