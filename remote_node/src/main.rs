@@ -104,17 +104,11 @@ fn run() -> Result<()> {
     // there must not hold up the heartbeat.
     let model_context = rosnode::security::context(domain_id, &security)
         .map_err(|e| anyhow!("cannot join DDS domain {domain_id}: {e}"))?;
-    // It is a node of the ROS graph (`ros2 node list` shows it), so it answers
-    // the parameter services like every node (`ros2 param list` asks each node
-    // and waited for this one until its timeout): only `use_sim_time`.
-    let (mut model_node, model_surface, _no_changes, model_triggers) = rosnode::surface::open(
-        &model_context,
-        &namespace,
-        &format!("{node_name}_models"),
-        rosnode::param_table::ParamTable::declare(&Default::default(), &[], |_| String::new()),
-        Box::new(|_: &Parameters| Ok(())),
-        &[],
-    )?;
+    // A hidden node (`/_<name>_models`): `ros2 node list` and `ros2 param list`
+    // skip it, so it needs no parameter services; its few endpoints keep a
+    // restart's discovery short over a thin uplink (docs/chaos.md).
+    let mut model_node =
+        rosnode::surface::open_hidden(&model_context, &namespace, &format!("{node_name}_models"))?;
     // No ros2-client spinner: our services need none, and its /clock reader
     // would be listed under no node (`_NODE_NAME_UNKNOWN_`).
     let result = runtime.block_on(async {
@@ -127,16 +121,13 @@ fn run() -> Result<()> {
             param_changes,
             &triggers,
         );
-        surface
-            .serve(&triggers, model_surface.serve(&model_triggers, work))
-            .await
+        surface.serve(&triggers, work).await
     });
     // Servers before the node and the participant (else RustDDS logs "Cannot
     // remove Reader GUID" for each of their endpoints); the runtime goes with a
     // bounded wait, so a model preparation still running on a blocking thread
     // (cancelled, it stops at its next stage) never holds up SIGTERM.
     drop(triggers);
-    drop(model_triggers);
     drop(model_node);
     rosnode::shut_down(node, runtime, context);
     drop(model_context);

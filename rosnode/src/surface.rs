@@ -95,6 +95,31 @@ pub fn open<'v>(
     Ok((node, Surface { rosout, params }, changes, triggers))
 }
 
+/// Creates a hidden helper node `_<name>` in `namespace` on `context`: no
+/// `/rosout`, no parameter services, only what ros2-client makes for every node
+/// (`/parameter_events`) and the endpoints its owner adds. Hidden (the leading
+/// `_`, the ROS 2 convention): `ros2 node list` and `ros2 param list` skip it
+/// unless asked for hidden nodes (`-a` / `--include-hidden-nodes`), so nothing
+/// waits for services it does not offer. For a second participant that exists
+/// only to receive on an event loop of its own; each endpoint fewer is one
+/// discovery announcement fewer to every peer, over a thin link too.
+pub fn open_hidden(context: &Context, namespace: &str, name: &str) -> Result<Node, SurfaceError> {
+    let hidden = format!("_{name}");
+    let node_name = NodeName::new(namespace, &hidden).map_err(|e| SurfaceError::Name {
+        namespace: namespace.to_string(),
+        name: hidden.clone(),
+        reason: e.to_string(),
+    })?;
+    context
+        .new_node(
+            node_name,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| SurfaceError::Node(e.to_string()))
+}
+
 impl<'v> Surface<'v> {
     /// Runs `work` (the node's own loop) while answering parameter requests,
     /// resending the replies of `triggers` and writing `/rosout`; returns what

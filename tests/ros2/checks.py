@@ -307,11 +307,16 @@ def check_node_info():
                  "/remote/status: hsmm_msgs/msg/RemoteStatus",
                  "/remote_node/get_parameters: rcl_interfaces/srv/GetParameters"]:
         assert want in info, f"ros2 node info /remote_node has no {want!r}:\n{info}"
-    # The model subscription lives on a node of its own (a DDS participant whose
-    # event loop may reassemble a multi-megabyte model without delaying control).
-    info = ros2("node", "info", "/remote_node_models")
+    # The model subscription lives on a hidden node of its own (a DDS participant
+    # whose event loop may reassemble a multi-megabyte model without delaying
+    # control): listed only when hidden nodes are asked for, with no services.
+    assert "/_remote_node_models" not in ros2("node", "list"), "hidden node listed"
+    assert "/_remote_node_models" in ros2("node", "list", "-a")
+    info = ros2("node", "info", "--include-hidden", "/_remote_node_models")
     assert "/hsmm/model: hsmm_msgs/msg/HsmmModel" in info, \
-        f"ros2 node info /remote_node_models has no /hsmm/model:\n{info}"
+        f"ros2 node info /_remote_node_models has no /hsmm/model:\n{info}"
+    servers = info.split("Service Servers:")[1].split("Service Clients:")[0]
+    assert not servers.strip(), f"the hidden node offers services:\n{info}"
 
 
 def check_topic_info():
@@ -335,7 +340,7 @@ def check_topic_info():
     assert "/remote/status [hsmm_msgs/msg/RemoteStatus]" in types, types
 
 
-OUR_NODES = ("operator_node", "remote_node", "remote_node_models")
+OUR_NODES = ("operator_node", "remote_node", "_remote_node_models")
 
 
 def generated_hash(type_name):
@@ -421,8 +426,12 @@ def check_no_type_hash_warnings():
 
 
 def publish_demo(q, times=3):
-    ros2("topic", "pub", "-w", "1", "-t", times, "-r", "10", "/operator/demonstration",
-         "trajectory_msgs/msg/JointTrajectory", trajectory_yaml(q), timeout=60)
+    # -w waits for the match on the CLI's side only; --keep-alive keeps its writer
+    # for the repairs a node that matched it later asks for (the default 0.1 s
+    # can end before, under load)
+    ros2("topic", "pub", "-w", "1", "--keep-alive", "3", "-t", times, "-r", "10",
+         "/operator/demonstration", "trajectory_msgs/msg/JointTrajectory", trajectory_yaml(q),
+         timeout=60)
 
 
 def check_pub_demonstrations(op, demos, work, already=0):
@@ -810,7 +819,7 @@ def check_story_link_drop(story, demo, drop_at=0.8):
     ends = [g for g, tau in enumerate(model["end_probabilities"]) if tau > 0]
     goal = min(ends, key=lambda g: float(np.linalg.norm(
         kin.fk(np.array(model["means"][g]), "left") - end_tip)))
-    ros2("topic", "pub", "-w", "1", "-t", "3", "-r", "10", "/operator/goal",
+    ros2("topic", "pub", "-w", "1", "--keep-alive", "3", "-t", "3", "-r", "10", "/operator/goal",
          "std_msgs/msg/Int32", "{data: %d}" % goal)
     wait_until(lambda: "operator goal declared" in op.text(), 10, "the operator to take the goal")
     move_to(peer, demo.q[0], seconds=2.0)

@@ -116,8 +116,9 @@ def timed_ros2(*args):
 
 def check_param_list_time(t):
     """`ros2 param list` (every node) answers for each node of both processes, no
-    service time-out (it took 6.5-9.4 s and timed out on /remote_node_models,
-    which offered no parameter services). Timed next to `ros2 node list` (the
+    service time-out (it took 6.5-9.4 s and timed out on a remote_node_models
+    that was listed but offered no parameter services; the model node is hidden
+    now, and `ros2 param list` skips hidden nodes). Timed next to `ros2 node list` (the
     CLI's own start-up, seconds on a loaded machine): the figures printed, the
     bound generous."""
     base, _ = timed_ros2("node", "list")
@@ -126,8 +127,9 @@ def check_param_list_time(t):
     figure(f"ros2 param list: {took:.2f} s (ros2 node list {base:.2f} s; load {load:.1f})")
     out = p.stdout + p.stderr
     assert "timed out" not in out.lower(), out[-600:]
-    for node in ("/operator_node:", "/remote_node:", "/remote_node_models:"):
+    for node in ("/operator_node:", "/remote_node:"):
         assert node in p.stdout, f"{node} not listed: {p.stdout[-600:]}"
+    assert "_remote_node_models" not in out, f"a hidden node asked: {out[-600:]}"
     assert took < base + 4.0, f"ros2 param list took {took:.1f} s, node list {base:.1f} s"
     return took
 
