@@ -204,6 +204,10 @@ class Campaign:
         a = self.args
         cfg = PROFILES[a.link]
         self.link = Link(self.out / "link", seed=a.seed, config=cfg).start()
+        if os.environ.get("HSMM_CHAOS_CAPTURE") == "1":
+            # every frame each way, for `python -m link.rtps` (large: a debugging aid)
+            for d in ("up", "down"):
+                self.link.ctl.capture(self.out / "link" / f"{d}.pcap", d)
         self.model_dir = ModelDir(self.out / "modeldir")
         self.model_file = self.model_dir.path / "model.json"
         self.stamp_offset = self.out / "stamp_offset"
