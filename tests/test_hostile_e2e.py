@@ -34,7 +34,7 @@ from world import ros_types as rt
 from world.heartbeat import Heartbeat
 
 from test_remote_e2e import (HSMM, LAMBDA, GAMMA, LEFT, PERIOD, REPO, TARGET, TIMEOUT, World,
-                             mode_changes, model_message, _grow)
+                             mode_changes, model_message, node_late_s, _grow)
 from world import hotstab
 from world import kinematics as kin
 
@@ -261,6 +261,7 @@ def test_a_foreign_heartbeat_keeps_nothing_alive(domain_id, model):
     p = Paired(domain_id, model)
     world = p.world
     intruder = Heartbeat(domain_id, 20.0, "intruder;evil").start()
+    t_start = time.monotonic()
     try:
         time.sleep(1.0)
         p.beat.pause()
@@ -272,15 +273,20 @@ def test_a_foreign_heartbeat_keeps_nothing_alive(domain_id, model):
         ignored = [line for line in world.node.lines if "ignored: paired with session" in line]
     finally:
         intruder.stop()
+        span_s = time.monotonic() - t_start
         code = p.close()
     assert code == 0, world.node.log()
+    late_s = node_late_s(world)
     result = {"test": "foreign_heartbeat", "switch_after_s": round((t_auto - last) * 1e-9, 3),
               "since_heartbeat_s": round(s_auto.since_heartbeat, 3),
-              "warning_lines": len(ignored)}
+              "warning_lines": len(ignored), "intruder_s": round(span_s, 2),
+              "node_max_tick_late_s": round(late_s, 3)}
     record(result)
-    assert TIMEOUT < s_auto.since_heartbeat <= TIMEOUT + PERIOD + 0.05, result
-    # Rate-limited: one line a second at most.
-    assert 1 <= len(ignored) <= 3, ignored
+    # The age is taken at the tick that switched: one period, plus however late
+    # that tick ran (a loaded machine).
+    assert TIMEOUT < s_auto.since_heartbeat <= TIMEOUT + PERIOD + 0.05 + late_s, result
+    # Rate-limited: one line a second at most, over the intruder's whole run.
+    assert 1 <= len(ignored) <= int(span_s) + 2, (ignored, result)
 
 
 def test_a_foreign_top_revision_pins_nothing_and_forges_no_log_line(domain_id, model):

@@ -307,7 +307,12 @@ def kinesthetic_hotstab_equals_hsmm_learn(domain):
     # Link: heartbeats at ~20 Hz, teleop commands with the left arm only, unmirrored.
     beat_times = [at for at, _ in beats.samples]
     rate = (len(beat_times) - 1) / ((beat_times[-1] - beat_times[0]) / 1e9)
-    assert 15 <= rate <= 22, f"heartbeat rate {rate:.1f} Hz"
+    # Never faster than 20 Hz; slower only when this machine starved someone (the
+    # node skips late beats, the collector can fall behind).
+    assert rate <= 22, f"heartbeat rate {rate:.1f} Hz"
+    from world.waiting import share_of_a_core
+    if share_of_a_core() >= 0.5:
+        assert rate >= 15, f"heartbeat rate {rate:.1f} Hz"
     cmds = commands.values()
     assert len(cmds) > 100
     assert all(list(c.name) == LEFT for c in cmds)
@@ -345,7 +350,10 @@ def trajectory_scenario(domain, qos):
             publish_hotstab(user, demos[0], qos, repeat=3)
             node.wait_demonstrations(1)
             wait_until(lambda: len(models.values()) >= 1, 10, "the model")
-            time.sleep(1.0)  # the repeats arrive and are ignored
+            # the repeats arrive (each was acknowledged) and are ignored
+            wait_until(lambda: node.text().count("trajectory repeated") >= 2, 20,
+                       "the two repeats ignored")
+            time.sleep(0.5)
             first = models.values()
             assert len(first) == 1, [m.revision for m in first]
             assert node.text().count("trajectory repeated") == 2, node.text()[-2000:]
@@ -626,9 +634,14 @@ def declared_goal_rides_on_the_heartbeat(domain):
         # Refused: the declared goal stays.
         assert all(want in f for f in frames_since(t)), frames_since(t)[-3:]
         goal.write(rt.Int32(data=-1))
-        t = time.monotonic_ns()
-        time.sleep(0.5)
-        after = frames_since(t + 100_000_000)
+        wait_until(lambda: "operator goal cleared" in node.text(), 10, "the clearing")
+        # From the first heartbeat without the intent on, none has it (a heartbeat
+        # sent before the clearing may arrive after its log line).
+        wait_until(lambda: any(want not in f for f in frames_since(t)), 10,
+                   "a heartbeat without the intent")
+        t = next(at for at, s in list(beats.samples) if at > t and want not in s.frame_id)
+        wait_until(lambda: len(frames_since(t)) >= 5, 10, "five more heartbeats")
+        after = frames_since(t)
         # Cleared: no intent, the revision still announced (issue 20).
         assert after and all(f.split(";")[0].endswith(f"/{model.revision}") for f in after), \
             after[-3:]

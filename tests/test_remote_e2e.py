@@ -640,6 +640,7 @@ def test_invalid_models_and_commands_are_refused(domain_id, hotstab_model):
         time.sleep(0.5)
         q0 = world.sim.positions("right")
         far = list(kin.NEUTRAL + 0.5)
+        bad_from = time.monotonic()
         for k in range(150):
             bad = [
                 rt.JointState(name=LEFT, position=far[:6]),                       # lengths
@@ -649,6 +650,7 @@ def test_invalid_models_and_commands_are_refused(domain_id, hotstab_model):
             ][k % 4]
             world.teleop_writer.write(bad)
             time.sleep(0.01)
+        bad_s = time.monotonic() - bad_from
         moved = float(np.abs(world.sim.positions("right") - q0).max())
         ignored = [line for line in world.node.lines if "ignored a teleop command" in line]
         # A good revision is still taken.
@@ -667,8 +669,9 @@ def test_invalid_models_and_commands_are_refused(domain_id, hotstab_model):
     assert (last.model_id, last.revision) == ("good", 50)
     assert len(reasons) == len(invalid)
     assert moved < 1e-9, moved
-    # Rate-limited: 1.5 s of bad commands, at most one warning a second (+1).
-    assert 1 <= len(ignored) <= 3, ignored
+    # Rate-limited: at most one warning a second (+1) over the bad commands'
+    # span (1.5 s; longer when the writer here was starved).
+    assert 1 <= len(ignored) <= int(bad_s) + 2, (bad_s, ignored)
 
 
 def _gap_after(switches, off):

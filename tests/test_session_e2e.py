@@ -44,6 +44,7 @@ from cyclonedds.topic import Topic
 import test_remote_e2e as e2e
 from world import ros_types as rt
 from world.sim import BaxterSim
+from world.waiting import ShareClock, wait_for
 from world.trigger import TriggerRequest, TriggerResponse, service_qos
 
 REPO = Path(__file__).resolve().parent.parent
@@ -90,10 +91,11 @@ def statuses(world):
 
 
 def wait_new_status(world, predicate, timeout):
-    """The first status satisfying `predicate` among those arriving from now."""
+    """The first status satisfying `predicate` among those arriving from now,
+    within `timeout` s of the fair-share clock (world.waiting)."""
     start = len(world.status.samples)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    share = ShareClock()
+    while share.elapsed() < timeout:
         for _, s in list(world.status.samples)[start:]:
             if predicate(s):
                 return s
@@ -156,7 +158,9 @@ def test_a_model_before_its_pairing_is_adopted(domain_id, model):
         new_dp = rt.participant(domain_id)
         writer = rt.writer(new_dp, "/hsmm/model", rt.HsmmModel, rt.latched())
         writer.write(e2e.model_message(model, revision=1, model_id="second"))
-        time.sleep(0.3)  # the model arrives well before the pairing
+        # the model there before the pairing: the node has it pending
+        wait_for(lambda: 'model kept pending: model id "second"' in world.node.log(),
+                 "the new session's model kept pending", timeout=20)
         world.heartbeat.frame_id = "bbbb/1;second"
         world.heartbeat.resume()
         wait_new_status(world, lambda s: s.model_id == "second" and s.revision == 1, 20)

@@ -239,6 +239,8 @@ def main(argv=None):
     parser.add_argument("--repeat-rate", type=float, default=10.0, help="topic-pub: like -r")
     parser.add_argument("--with-velocities", action="store_true",
                         help="topic-pub: fill velocities as well as positions")
+    parser.add_argument("--ack-each", action="store_true",
+                        help="topic-pub: wait for each copy's acknowledgement before the next")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
 
@@ -256,7 +258,8 @@ def main(argv=None):
                 demo.play_all([q], dt, pause=args.pause, rate_hz=args.rate)
             else:
                 demo.publish_trajectory(q, dt, args.repeat, args.repeat_rate, args.qos,
-                                        with_velocities=args.with_velocities)
+                                        with_velocities=args.with_velocities,
+                                        ack_each=args.ack_each)
                 time.sleep(args.pause)
     return 0
 

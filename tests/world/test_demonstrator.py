@@ -48,7 +48,9 @@ def test_topic_pub_repeats_one_message(domain_id, peer, qos):
     q = hotstab.generate(12)[0].q[::10]
     got = rt.Collector(rt.reader(peer, DEMONSTRATION_TOPIC, rt.JointTrajectory))
     with Demonstrator(domain_id) as user:
-        sent = user.publish_trajectory(q, 0.1, repeat=3, qos=qos, linger=0.5)
+        # each copy acknowledged before the next: a late-matching reader of a
+        # depth-1 (Humble) writer would see only the last (publish_trajectory)
+        sent = user.publish_trajectory(q, 0.1, repeat=3, qos=qos, linger=0.5, ack_each=True)
     assert got.wait_for(lambda v: len(v) == 3, 10)
     got.stop()
     msgs = got.values()
@@ -76,7 +78,7 @@ def test_cli_topic_pub(domain_id, peer, tmp_path):
     env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__)))
     subprocess.run([sys.executable, "-m", "world.demonstrator", "--domain", str(domain_id),
                     "--demos", str(demos), "--mode", "topic-pub", "--repeat", "2",
-                    "--pause", "0"], env=env, check=True, timeout=60)
+                    "--ack-each", "--pause", "0"], env=env, check=True, timeout=60)
     assert got.wait_for(lambda v: len(v) == 2, 10)
     got.stop()
     assert len(got.values()[0].points) == len(hotstab.generate(1, 1)[0].q)
