@@ -232,10 +232,12 @@ def kinesthetic_hotstab_equals_hsmm_learn(domain):
     demos = hotstab.generate(seed=1)
     work = tempfile.mkdtemp(prefix="operator-e2e-")
     dp = rt.participant(domain)
-    states = rt.Collector(rt.reader(dp, "/robot/joint_states", rt.JointState))
+    # Deep readers: the reference model is learned from what this process received,
+    # which must be every sample the node had, however late this thread takes them.
+    states = rt.Collector(rt.reader(dp, "/robot/joint_states", rt.JointState, rt.deep()))
     models = model_reader(dp)
-    beats = rt.Collector(rt.reader(dp, "/teleop/heartbeat", rt.Header))
-    commands = rt.Collector(rt.reader(dp, "/teleop/command", rt.JointState))
+    beats = rt.Collector(rt.reader(dp, "/teleop/heartbeat", rt.Header, rt.deep()))
+    commands = rt.Collector(rt.reader(dp, "/teleop/command", rt.JointState, rt.deep()))
     sim = Sim(domain)
     node = Node(domain, work, "--fresh", "--ros-args", "-p", "segmentation.enabled:=false")
     try:
@@ -555,7 +557,9 @@ def malformed_joint_states_are_dropped(domain):
                                     name=names, position=[float("nan")] + q[1:] + [0.0])
                 sent["nan"] += 1
             states.write(bad)
-            time.sleep(0.004)
+            # at the stamps' 50 Hz: the node's depth-10 reader then holds 100 ms of
+            # them, so a node starved that long still counts every one
+            time.sleep(0.02)
         time.sleep(0.3)
         gate.write(rt.Bool(data=False))
         learned = node.wait_demonstrations(1)

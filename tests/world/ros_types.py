@@ -354,6 +354,17 @@ def ros_default() -> Qos:
     )
 
 
+def deep(depth: int = 1000) -> Qos:
+    """ROS default but keep-last `depth`: a reader that keeps every sample of a 100 Hz
+    stream while the thread taking them is starved for seconds (a test's record)."""
+    return Qos(
+        Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)),
+        Policy.Durability.Volatile,
+        Policy.History.KeepLast(depth),
+        _XCDR1,
+    )
+
+
 def latched() -> Qos:
     """A "latched" topic (the model): reliable, transient-local, keep-last 1."""
     return Qos(

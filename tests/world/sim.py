@@ -218,7 +218,9 @@ class BaxterSim:
             delay = next_t - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
-            elif delay < -0.5:  # far behind (loaded machine): don't burst to catch up
+            elif delay < -10 * self.dt:
+                # far behind (loaded machine): no burst to catch up longer than a
+                # ROS default reader's depth (10), which a burst would overflow
                 next_t = time.monotonic()
 
     def _step_once(self):
