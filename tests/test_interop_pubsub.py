@@ -159,6 +159,9 @@ def cyclone_to_rust(domain, ros_type, topic, messages, writer_qos, reader_qos, s
         sub.expect("subscribed")
         w = rt.writer(dp, topic, type(messages[0]), writer_qos)
         wait_until(lambda: len(w.get_matched_subscriptions()) > 0, 15, "the Rust reader")
+        # Both ways: the Rust reader knows the writer too (discovery is not
+        # symmetric; a best-effort reader drops what comes before).
+        sub.expect("matched", timeout=30)
         for m in messages:
             w.write(m)
             time.sleep(spacing)

@@ -5,8 +5,10 @@
 //! interop_sub --domain 7 --topic /robot/joint_states --type sensor_msgs/JointState \
 //!     --qos default --count 5 --timeout 20 [--delay 2]
 //! ```
-//! Output lines: `{"event": "subscribed"}` once the subscription exists, then
-//! `{"event": "message", "value": {...}, "hex": "..."}` per message. Exits 0 after
+//! Output lines: `{"event": "subscribed"}` once the subscription exists,
+//! `{"event": "matched"}` once it knows a writer (from then on that writer's
+//! samples reach it), `{"event": "message", "value": {...}, "hex": "..."}` per
+//! message. Exits 0 after
 //! `--count` messages, 3 (after `{"event": "timeout", "received": n}`) if they do
 //! not come within `--timeout` seconds of subscribing. Run it only inside a private
 //! network namespace (`tests/isolated.sh`).
@@ -72,8 +74,14 @@ impl WithType for Subscribe {
                 .create_subscription::<M>(&topic, Some(qos))
                 .context("create_subscription")?;
             emit(json!({ "event": "subscribed" }));
+            // This reader has a writer proxy now: what a writer sends from here on
+            // reaches it (a writer that matched it first may still be unknown here).
+            let matched = async {
+                subscription.wait_for_publisher(&node).await;
+                emit(json!({ "event": "matched" }));
+            };
             let mut received = 0;
-            let receive = async {
+            let take_all = async {
                 while received < args.count {
                     match subscription.async_take().await {
                         Ok((message, _info)) => {
@@ -89,6 +97,7 @@ impl WithType for Subscribe {
                 }
                 anyhow::Ok(())
             };
+            let receive = async { tokio::join!(matched, take_all).1 };
             let timeout = tokio::time::sleep(Duration::from_secs_f64(args.timeout));
             tokio::select! {
                 r = receive => { r?; Ok(0) }
