@@ -43,7 +43,7 @@ from world import hotstab
 from world import kinematics as kin
 from world import ros_types as rt
 from world.heartbeat import Heartbeat
-from world.waiting import ShareClock, share_of_a_core
+from world.waiting import ShareClock, share_of_a_core, wait_for
 from world.sim import BaxterSim
 
 REPO = Path(__file__).resolve().parent.parent
@@ -529,6 +529,10 @@ def test_flapping_heartbeat(domain_id, hotstab_model):
             phases.append((time.monotonic_ns(), hz))
             world.heartbeat.flap(hz, seconds, block=True)
         time.sleep(1.5)
+        # back in teleop with the heartbeat steady (later on a starved machine)
+        wait_for(lambda: (world.status.values() or [None])[-1] is not None
+                 and world.status.values()[-1].mode == rt.RemoteStatus.MODE_TELEOP,
+                 "teleop again after the flapping", timeout=10)
         stop.set()
         sender.join()
         alive = world.node.proc.poll() is None
