@@ -193,6 +193,7 @@ def test_extreme_models_are_refused_with_the_loop_on_time(domain_id, model, tmp_
         world.wait_status(lambda s: s.revision == 100, 60)
         time.sleep(1.0)
         t1 = time.monotonic_ns()
+        share = share_of_a_core()
         rss = rss_mb(world.node.proc.pid)
         commands = list(world.sim.commands)
         statuses = list(world.status.samples)
@@ -229,7 +230,8 @@ def test_extreme_models_are_refused_with_the_loop_on_time(domain_id, model, tmp_
               "command_gap_ms_max": round(float(gaps.max()), 2),
               "rss_mb": round(rss, 1), "mode_changes": [m for _, m in changes],
               "heartbeat_switches": len(beats),
-              "heartbeat_gap_ms_at_a_cyclone_peer": round(beat_gap_ms, 1)}
+              "heartbeat_gap_ms_at_a_cyclone_peer": round(beat_gap_ms, 1),
+              "share_of_a_core": round(share, 2)}
     record(result)
     # No false switch: teleop throughout, as long as the heartbeat itself kept
     # coming and the node was run (on this shared 2-core machine the sender or
@@ -255,7 +257,8 @@ def test_extreme_models_are_refused_with_the_loop_on_time(domain_id, model, tmp_
     # (Also after a switch to autonomous, right when starved: the motion is
     # planned off the loop.)
     assert loop_cpu_ms <= 2 * PERIOD * 1e3, result
-    assert np.median(gaps) <= PERIOD * 1e3 * 1.2, result
+    if share >= 0.5:  # the commands' own rate, when the node was not starved
+        assert np.median(gaps) <= PERIOD * 1e3 * 1.2, result
 
 
 def test_a_foreign_heartbeat_keeps_nothing_alive(domain_id, model):

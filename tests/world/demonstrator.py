@@ -27,6 +27,7 @@ from cyclonedds.util import duration
 from . import hotstab
 from . import kinematics as kin
 from . import ros_types as rt
+from .waiting import ShareClock
 
 log = logging.getLogger("world.demonstrator")
 
@@ -34,13 +35,15 @@ COMMAND_TOPIC = "/robot/limb/left/joint_command"
 RECORDING_TOPIC = "/operator/recording"
 DEMONSTRATION_TOPIC = "/operator/demonstration"
 STATE_TOPIC = "/robot/joint_states"
+ACK_TIMEOUT_S = 30.0  # wall: a reader that is there acknowledges well within it
 
 
 def wait_matched(writer, timeout):
-    """Wait up to `timeout` s until `writer` has a matched reader; True if it has."""
-    deadline = time.monotonic() + timeout
+    """Wait up to `timeout` s of the fair-share clock (world.waiting) until `writer`
+    has a matched reader; True if it has."""
+    clock = ShareClock()
     while not writer.get_matched_subscriptions():
-        if time.monotonic() >= deadline:
+        if clock.elapsed() >= timeout:
             return False
         time.sleep(0.01)
     return True
@@ -201,9 +204,9 @@ class Demonstrator:
                 if i:
                     time.sleep(1.0 / repeat_rate_hz)
                 w.write(msg)
-                if ack_each and i + 1 < repeat and not acked(w, self.match_timeout):
+                if ack_each and i + 1 < repeat and not acked(w, ACK_TIMEOUT_S):
                     raise TimeoutError(f"copy {i + 1} of {repeat} on {DEMONSTRATION_TOPIC} "
-                                       f"not acknowledged within {self.match_timeout} s")
+                                       f"not acknowledged within {ACK_TIMEOUT_S} s")
             acked(w, linger)
             time.sleep(min(linger, 0.1))
         finally:
