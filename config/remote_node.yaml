@@ -157,6 +157,14 @@ remote_node:
       frame_id: base
       max_path_points: 200
 
+    # The model in use kept across a restart: written (atomically) whenever
+    # the paired operator's model goes into use, read on start and used as if
+    # it had just arrived (until the pairing says whether it is the operator's;
+    # remote_node/README.md, "Pairing"), so a restarted remote need not wait
+    # for the model to cross the link again. "~/" is the home directory;
+    # empty: not kept (e.g. "~/.ros/remote_node/model.json").
+    model_file: ""
+
     topics:
       joint_states: /robot/joint_states
       joint_command: /robot/limb/right/joint_command

@@ -282,3 +282,92 @@ def test_reset_heartbeat_names_the_new_model_id(domain_id, tmp_path):
         rt.close(dp)
         sim.stop()
     assert code == 0, "".join(lines)
+
+
+# ------------------------------------------------ the remote's model file
+
+def test_a_restarted_remote_runs_on_its_model_file(domain_id, model, tmp_path):
+    """`model_file`: the paired operator's model in use is written when it goes
+    into use; after a kill -9 the restarted remote uses it as soon as the
+    operator's heartbeat pairs, with no model on the wire (on a satellite link
+    the model would cross again behind the restart's discovery), and runs the
+    autonomous motion on it when the link then drops."""
+    kept = tmp_path / "remote" / "model.json"
+    args = ("--ros-args", "-p", f"model_file:={kept}")
+    first = e2e.World(domain_id, *args)
+    try:
+        first.heartbeat.frame_id = "aaaa/5;op"
+        first.model_writer.write(e2e.model_message(model, revision=5, model_id="op"))
+        first.heartbeat.start()
+        first.wait_status(lambda s: s.model_id == "op" and s.revision == 5
+                          and s.mode == rt.RemoteStatus.MODE_TELEOP, 30)
+        wait_for(lambda: kept.exists(), "the model file", timeout=20)
+        first.node.proc.kill()  # kill -9: nothing is written at the exit
+    finally:
+        first.close()
+    import json
+    on_disk = json.loads(kept.read_text())
+    assert (on_disk["model_id"], on_disk["revision"]) == ("op", 5)
+    assert on_disk["dimension_names"] == model["dimension_names"], "the operator arm's joints"
+
+    # The restart: heartbeats of the same session, no model published at all.
+    second = e2e.World(domain_id, *args)
+    try:
+        second.heartbeat.frame_id = "aaaa/5;op"
+        second.heartbeat.start()
+        second.wait_status(lambda s: s.model_id == "op" and s.revision == 5
+                           and s.mode == rt.RemoteStatus.MODE_TELEOP, 30)
+        second.heartbeat.pause()
+        wait_new_status(second, lambda s: s.mode == rt.RemoteStatus.MODE_AUTONOMOUS, 10)
+    finally:
+        code = second.close()
+    assert code == 0, second.node.log()
+    assert "model file read" in second.node.log(), second.node.log()
+
+
+def test_a_kept_model_of_another_model_id_is_not_used(domain_id, model, tmp_path):
+    """The model file holds model id "old"; the operator heard after the
+    restart names "new" (it was reset meanwhile): the kept model stays pending,
+    and a link lost then holds instead of running it."""
+    kept = tmp_path / "model.json"
+    import json
+    old = dict(model, model_id="old", revision=9)
+    kept.write_text(json.dumps(old))
+    world = e2e.World(domain_id, "--ros-args", "-p", f"model_file:={kept}")
+    try:
+        # Provisional before any heartbeat (the waiting mode never moves on it).
+        world.wait_status(lambda s: s.model_id == "old", 30)
+        world.heartbeat.frame_id = "bbbb/0;new"
+        world.heartbeat.start()
+        wait_new_status(world, lambda s: s.model_id == ""
+                        and s.mode == rt.RemoteStatus.MODE_TELEOP, 20)
+        world.heartbeat.pause()
+        held = wait_new_status(world, lambda s: s.mode == rt.RemoteStatus.MODE_HOLD, 10)
+        time.sleep(0.5)
+        seen = statuses(world)
+    finally:
+        code = world.close()
+    assert code == 0, world.node.log()
+    assert not [s for s in seen if s.mode == rt.RemoteStatus.MODE_AUTONOMOUS]
+    assert "no model" in held.reason, held.reason
+    assert json.loads(kept.read_text())["model_id"] == "old", "a pending model is not written"
+
+
+def test_an_unusable_model_file_is_set_aside(domain_id, tmp_path):
+    """A truncated model file: the remote starts without it, says why naming the
+    file, and keeps it as <file>.bad-<time> (nothing is overwritten)."""
+    kept = tmp_path / "model.json"
+    kept.write_text('{"model_id": "op", "revision": 3, "means": [[0.1, ')
+    world = e2e.World(domain_id, "--ros-args", "-p", f"model_file:={kept}")
+    try:
+        world.heartbeat.frame_id = "aaaa/0;op"
+        world.heartbeat.start()
+        world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_TELEOP, 30)
+    finally:
+        code = world.close()
+    assert code == 0, world.node.log()
+    log = world.node.log()
+    assert f"model file {kept}: not a valid model" in log, log
+    aside = list(tmp_path.glob("model.json.bad-*"))
+    assert len(aside) == 1 and aside[0].read_text().startswith('{"model_id": "op"'), aside
+    assert not kept.exists()

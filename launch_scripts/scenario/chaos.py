@@ -214,6 +214,9 @@ class Campaign:
         self.stamp_offset.write_text("0\n")
         self.sites = TwoSites(self.link, self.out, a.domain, profile=a.profile, say=self.say,
                               operator_model=self.model_file,
+                              # a restarted remote runs on its kept model as soon as
+                              # the heartbeat pairs (remote_node/README.md, "Pairing")
+                              remote_params={"model_file": str(self.out / "remote_model.json")},
                               sim_op_extra=["--stamp-offset-file", self.stamp_offset])
         self.sites.status_reliable = False  # see link.agent.RemAgent
         self.sites.teleop_timeout = 120.0

@@ -57,7 +57,7 @@ impl BagService {
             Ok(job) => job,
             Err(e) => return triggers.answer(call, false, e.to_string()),
         };
-        let home = std::env::var_os("HOME").map(PathBuf::from);
+        let home = rosnode::files::home_dir();
         let path = session.settings().learn_bag.path(home.as_deref());
         let (tx, rx) = oneshot::channel();
         let file = path.clone();

@@ -26,7 +26,7 @@ mod ros_services;
 mod startup;
 
 use rosnode::topics::subscription;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::pin::pin;
 use std::time::{Duration, Instant};
 
@@ -64,7 +64,7 @@ fn run() -> Result<()> {
         .build()?;
     // Ctrl-C / SIGTERM from now on end the node cleanly, during start-up too.
     rosnode::install_shutdown_signal(&runtime)?;
-    let home = std::env::var_os("HOME").map(PathBuf::from);
+    let home = rosnode::files::home_dir();
     let path = settings.model_path(home.as_deref());
     match persist::remove_stale_temps(&path) {
         Ok(removed) => {

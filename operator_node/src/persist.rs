@@ -17,8 +17,8 @@
 //! wins, and every request is answered by a [`SaveDone`] so the binary can publish
 //! a revision only once it, or a newer one, is on disk.
 
-use std::fs::{self, File};
-use std::io::{self, Write};
+use std::fs;
+use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
@@ -26,6 +26,8 @@ use std::time::{Duration, Instant};
 
 use hsmm::{Model, OnlineLearner};
 use thiserror::Error;
+
+pub use rosnode::files::{remove_stale_temps, save_atomic, set_aside};
 
 use crate::settings::Settings;
 
@@ -178,48 +180,6 @@ pub fn decide(
         (Err(_), true) => Ok(Decision::FreshSetAside("bad")),
         (Err(e), false) => Err(e),
     }
-}
-
-/// Renames `path` to `<path>.<kind>-<unix_secs>` (with `-1`, `-2`, … if taken);
-/// returns the new name.
-pub fn set_aside(path: &Path, kind: &str, unix_secs: u64) -> io::Result<PathBuf> {
-    let base = format!("{}.{kind}-{unix_secs}", path.display());
-    let mut target = PathBuf::from(&base);
-    let mut n = 0;
-    while target.exists() {
-        n += 1;
-        target = PathBuf::from(format!("{base}-{n}"));
-    }
-    fs::rename(path, &target)?;
-    sync_dir(path)?;
-    Ok(target)
-}
-
-/// Writes `text` to `path` atomically: a temporary file in the same directory,
-/// fsync, rename over `path`, fsync the directory. A crash at any point leaves
-/// either the old file or the new one, never a mix. Creates the directory.
-pub fn save_atomic(path: &Path, text: &str) -> io::Result<()> {
-    let dir = parent(path);
-    fs::create_dir_all(dir)?;
-    let name = path
-        .file_name()
-        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let written = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
-    if written.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    written?;
-    sync_dir(path)
 }
 
 /// The model as the file holds it: hsmm's JSON format, compact (the pretty form
@@ -424,53 +384,6 @@ impl<M> PublishGate<M> {
     }
 }
 
-/// Removes what interrupted saves of `path` left behind: `.<name>.tmp-<pid>`
-/// files in its directory whose process is gone (a `kill -9` between write and
-/// rename leaves one, up to a whole model each). A temporary file of a process
-/// still running (`/proc/<pid>` exists; another node saving the same file) is
-/// kept, and so is anything not named exactly so. Returns the files removed.
-pub fn remove_stale_temps(path: &Path) -> io::Result<Vec<PathBuf>> {
-    let Some(name) = path.file_name() else {
-        return Ok(Vec::new());
-    };
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    let dir = parent(path);
-    let entries = match fs::read_dir(dir) {
-        Ok(e) => e,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e),
-    };
-    let mut removed = Vec::new();
-    for entry in entries {
-        let entry = entry?;
-        let file = entry.file_name();
-        let Some(pid) = file
-            .to_str()
-            .and_then(|f| f.strip_prefix(&prefix))
-            .and_then(|p| p.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
-        if !alive && entry.file_type()?.is_file() {
-            fs::remove_file(entry.path())?;
-            removed.push(entry.path());
-        }
-    }
-    Ok(removed)
-}
-
-fn parent(path: &Path) -> &Path {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    }
-}
-
-fn sync_dir(path: &Path) -> io::Result<()> {
-    File::open(parent(path))?.sync_all()
-}
-
 #[cfg(test)]
 mod tests {
     #[test]
@@ -498,31 +411,6 @@ mod tests {
 
     use super::*;
 
-    #[test]
-    fn stale_temporary_files_are_removed_and_others_kept() {
-        let dir = std::env::temp_dir().join(format!("persist-temps-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("model.json");
-        fs::write(&path, "{}").unwrap();
-        // pid 2^31 - 2 never runs (pid_max is at most 2^22).
-        let dead = dir.join(".model.json.tmp-2147483646");
-        let mine = dir.join(format!(".model.json.tmp-{}", std::process::id()));
-        let other = dir.join(".other.json.tmp-2147483646");
-        let odd = dir.join(".model.json.tmp-notapid");
-        for f in [&dead, &mine, &other, &odd] {
-            fs::write(f, "partial").unwrap();
-        }
-        let removed = remove_stale_temps(&path).unwrap();
-        assert_eq!(removed, vec![dead.clone()]);
-        assert!(!dead.exists() && mine.exists() && other.exists() && odd.exists());
-        assert!(path.exists());
-        // No directory yet: nothing to do.
-        assert!(remove_stale_temps(&dir.join("none").join("model.json"))
-            .unwrap()
-            .is_empty());
-        fs::remove_dir_all(&dir).unwrap();
-    }
     use hsmm::{LearnerParams, OnlineLearner};
 
     fn model(settings: &Settings) -> Model {

@@ -296,10 +296,7 @@ impl LearnBag {
         if self.file.is_empty() {
             return None;
         }
-        Some(match (self.file.strip_prefix("~/"), home) {
-            (Some(rest), Some(home)) => home.join(rest),
-            _ => PathBuf::from(&self.file),
-        })
+        Some(rosnode::files::expand_home(&self.file, home))
     }
 }
 
@@ -379,10 +376,7 @@ impl Default for Settings {
 impl Settings {
     /// The model file with a leading `~/` replaced by `home`.
     pub fn model_path(&self, home: Option<&std::path::Path>) -> PathBuf {
-        match (self.model_file.strip_prefix("~/"), home) {
-            (Some(rest), Some(home)) => home.join(rest),
-            _ => PathBuf::from(&self.model_file),
-        }
+        rosnode::files::expand_home(&self.model_file, home)
     }
 }
 

@@ -215,6 +215,10 @@ pub struct RemoteParams {
     /// ends kept), at least 2.
     #[serde(rename = "markers.max_path_points")]
     pub markers_max_path_points: i64,
+    /// Where the model in use is kept across a restart ([`crate::model_store`]):
+    /// written (atomically) whenever the paired operator's model goes into use,
+    /// read on start. Empty: not kept. `~/` is the home directory.
+    pub model_file: String,
     /// Topic name; default `/robot/joint_states`.
     #[serde(rename = "topics.joint_states")]
     pub joint_states_topic: String,
@@ -302,6 +306,7 @@ impl Default for RemoteParams {
             markers_rate: 2.0,
             markers_frame_id: "base".into(),
             markers_max_path_points: 200,
+            model_file: String::new(),
             joint_states_topic: msgs::topics::JOINT_STATES.into(),
             joint_command_topic: msgs::topics::RIGHT_JOINT_COMMAND.into(),
             model_topic: msgs::topics::MODEL.into(),
@@ -596,6 +601,14 @@ impl RemoteParams {
             return Err(bad(
                 "operator_session",
                 "a session id has no ';' and no control characters",
+            ));
+        }
+        if !self.model_file.is_empty()
+            && (self.model_file.ends_with('/') || self.model_file.chars().any(char::is_control))
+        {
+            return Err(bad(
+                "model_file",
+                "a file's path (not a directory's), without control characters; empty: none",
             ));
         }
         if !(0.0..=1.0).contains(&self.min_duration_spread) {
@@ -1004,6 +1017,7 @@ mod tests {
                 "operator_session",
                 Box::new(|p| p.operator_session = "a;b".into()),
             ),
+            ("model_file", Box::new(|p| p.model_file = "/tmp/".into())),
             (
                 "joint_names",
                 Box::new(|p| p.joint_names = vec!["j".into(); 6]),

@@ -431,6 +431,18 @@ impl RemoteController {
         self.models.current()
     }
 
+    /// The model in use if it is the paired operator's (paired, its model id,
+    /// not ahead of the announcement); `None` before the pairing or while the
+    /// model in use is only provisional.
+    pub fn paired_model(&self) -> Option<&std::sync::Arc<crate::PreparedModel>> {
+        let m = self.models.current()?;
+        self.models
+            .pairing()
+            .model_is_paired(m.model_id(), m.revision())
+            .ok()
+            .map(|_| m)
+    }
+
     /// The autonomous motion being tracked (or the last one).
     pub fn plan(&self) -> Option<&Plan> {
         self.plan.as_ref()

@@ -16,6 +16,8 @@
 //!   of an autonomous phase ([`Plan`]).
 //! - [`model_cache`]: validation, revision order, mapping onto the remote arm,
 //!   generator and gains, once per model revision.
+//! - [`model_store`]: the model file (`model_file`): the paired operator's
+//!   model kept across a restart, and when to write it.
 //! - [`limits`]: the reference state and the double integrator with position,
 //!   velocity and acceleration limits.
 //! - [`protective`]: the protective stop on a stale teleop command (tip within
@@ -44,6 +46,7 @@ pub mod feedback;
 pub mod interface;
 pub mod limits;
 pub mod model_cache;
+pub mod model_store;
 pub mod output;
 pub mod pairing;
 pub mod plan_view;

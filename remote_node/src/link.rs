@@ -116,6 +116,20 @@ pub async fn serve(
     // The teleop goal belief being estimated off the loop.
     let mut believing: Option<tokio::task::JoinHandle<remote_node::BeliefEstimate>> = None;
     let mut planning: Option<tokio::task::JoinHandle<remote_node::PlanOutcome>> = None;
+    // The model file: the model it keeps is screened and prepared like one
+    // received (remote_node::model_store).
+    let (mut keeper, kept) =
+        crate::model_file::open(&params.model_file, controller.settings().max_states);
+    if let Some(msg) = kept {
+        preparing = start_preparing(
+            &mut controller,
+            vec![msg],
+            None,
+            &mut stats,
+            &mut refusals,
+            now(),
+        );
+    }
 
     let mut cpu_at_top = thread_cpu_ns();
     let mut cpu_at_select = cpu_at_top;
@@ -188,6 +202,9 @@ pub async fn serve(
                 old.cancel.cancel();
                 debug!(model_id = %escape(&old.model_id), revision = old.revision, "preparation superseded");
             }
+        }
+        if let Some(k) = &mut keeper {
+            k.poll(&controller, now());
         }
         if let Some(job) = controller.take_plan_job() {
             // The autonomous motion's plan, on a thread of the blocking pool; the
@@ -364,6 +381,17 @@ pub async fn serve(
                     warn!("the goal belief's estimate failed: {e}");
                 }
                 controller.handle_belief(r.ok());
+            }
+            r = async {
+                match &mut keeper {
+                    Some(k) => k.saved().await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                branch = "model_file";
+                if let Some(k) = &mut keeper {
+                    k.done(r, now());
+                }
             }
             Some(r) = goal_stream.next() => {
                 branch = "goal";

@@ -13,6 +13,7 @@
 //! Every failure to start is one line on stderr, `remote_node: error: …`, exit 1.
 
 mod link;
+mod model_file;
 mod plan_markers;
 mod ros_services;
 

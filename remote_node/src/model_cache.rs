@@ -40,6 +40,9 @@ pub struct PreparedModel {
     /// The model mapped onto the remote arm (dimensions renamed to its joints),
     /// with the duration variances floored as the settings say.
     pub model: Model,
+    /// The model as it was received (the operator arm's, unmapped): what the
+    /// model file keeps ([`crate::model_store`]).
+    pub received: Arc<Model>,
     /// Its generator (duration tables, chain, emissions) for state estimation and
     /// sequence generation.
     pub generator: Generator,
@@ -248,6 +251,7 @@ pub fn prepare_cancellable(
 ) -> Result<PreparedModel, ModelRejected> {
     check_limits(&model, settings)?;
     let mut mapped = model.map(&settings.map)?;
+    let received = Arc::new(model);
     // Duration floor: σ^D_i ≥ spread·μ^D_i (and σ²^D_i ≥ min_duration_variance in
     // the duration model), so that a state seen once does not pin its duration to
     // the step.
@@ -285,6 +289,7 @@ pub fn prepare_cancellable(
     cancel.check("at the end")?;
     Ok(PreparedModel {
         model: mapped,
+        received,
         generator,
         tracker,
         absorption,

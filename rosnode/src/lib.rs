@@ -6,6 +6,8 @@
 //! - [`params`]: ROS 2 parameter files (`node: ros__parameters: {...}`) merged with
 //!   `-p` overrides and command-line flags, deserialised into a typed settings struct
 //!   with errors that name the key.
+//! - [`files`]: atomic saves of a node's model file, the leftovers of interrupted
+//!   ones, `~/` in a configured path.
 //! - [`text`]: [`escape`], untrusted strings made safe for one log line.
 //! - [`param_table`]: the parameters of a running node as `ros2 param` sees
 //!   them (pure): list/get/describe, and sets validated by the node, dynamic or
@@ -33,6 +35,7 @@
 
 pub mod args;
 pub mod discovery;
+pub mod files;
 pub mod logging;
 pub mod param_table;
 pub mod params;
