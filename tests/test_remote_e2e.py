@@ -429,9 +429,19 @@ def test_plan_markers_during_the_autonomous_motion(domain_id, hotstab_model):
              stop_index=first + int(0.3 * (last - first)))
         t_auto, _ = world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_AUTONOMOUS, 10)
         t_hold, _ = world.wait_status(lambda s: s.mode == rt.RemoteStatus.MODE_HOLD, 30)
+
+        def deleted_after_the_last_plan():
+            # Judged on the markers topic alone: its DELETEALL and the hold status
+            # go out in the same tick on two topics, and either may be received
+            # first (stop 28's CI: the DELETEALL before the status, then waited for).
+            arrays = list(markers.samples)
+            last = max((t for t, a in arrays if any(m.ns == "remote/path" for m in a.markers)),
+                       default=t_auto)
+            return any(t > last and a.markers and a.markers[0].action == rt.Marker.DELETEALL
+                       for t, a in arrays)
+
         clock = ShareClock()
-        while not any(m.action == rt.Marker.DELETEALL
-                      for t, a in list(markers.samples) if t > t_hold for m in a.markers):
+        while not deleted_after_the_last_plan():
             assert clock.elapsed() < 10, "no DELETEALL after the motion finished"
             time.sleep(0.05)
         arrays = list(markers.samples)
