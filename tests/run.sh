@@ -14,6 +14,12 @@ quick=false
 
 echo "== setup"
 tests/setup_world.sh
+if ! $quick && [ -z "${ROS_DISTRO:-}" ] && [ -f ../shared/ros2/install.sh ]; then
+    # The ROS 2 prefix the tier uses (tests/ros2/tier.sh installs it too, a no-op
+    # then): the Python suite's checks against ROS 2's own Cyclone DDS
+    # (test_security.py) need it, and would be skipped on a fresh machine.
+    bash ../shared/ros2/install.sh /opt/ros/jazzy >/dev/null
+fi
 zenoh_pid=""
 zenoh_log="$(mktemp -t hsmm-zenoh-build.XXXXXX)"
 if ! $quick; then
